@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError
-from .params import ActuatorParams, Condition, EHAParams
+from .params import ActuatorParams, Condition
 
 __all__ = [
     "SCHEMES",
@@ -282,8 +282,19 @@ def transition(
         raise ParameterError(f"state must have 4 components, got shape {x.shape}")
     a1, a2, a3, Lt, QL0 = _split(_coeffs_of(condition))
     out = step_components(
-        x[..., 0], x[..., 1], x[..., 2], x[..., 3], np.asarray(omega, dtype=float),
-        a1, a2, a3, Lt, QL0, *_act_args(actuator), config.code, int(config.n_substeps),
+        x[..., 0],
+        x[..., 1],
+        x[..., 2],
+        x[..., 3],
+        np.asarray(omega, dtype=float),
+        a1,
+        a2,
+        a3,
+        Lt,
+        QL0,
+        *_act_args(actuator),
+        config.code,
+        int(config.n_substeps),
     )
     return np.stack(np.broadcast_arrays(*out), axis=-1)
 
@@ -305,8 +316,19 @@ def jacobian(
         raise ParameterError(f"state must have 4 components, got shape {x.shape}")
     a1, a2, a3, Lt, QL0 = _split(_coeffs_of(condition))
     comps = jacobian_components(
-        x[..., 0], x[..., 1], x[..., 2], x[..., 3], np.asarray(omega, dtype=float),
-        a1, a2, a3, Lt, QL0, *_act_args(actuator), config.code, int(config.n_substeps),
+        x[..., 0],
+        x[..., 1],
+        x[..., 2],
+        x[..., 3],
+        np.asarray(omega, dtype=float),
+        a1,
+        a2,
+        a3,
+        Lt,
+        QL0,
+        *_act_args(actuator),
+        config.code,
+        int(config.n_substeps),
     )
     comps = np.broadcast_arrays(*comps)
     J = np.zeros(comps[0].shape + (4, 4))
@@ -457,7 +479,5 @@ def simulate_lumped(
     for k in range(om.shape[0]):
         out[k] = x
         c = coeffs[k]
-        x = np.array(
-            step_components(x[0], x[1], x[2], x[3], om[k], c[0], c[1], c[2], c[3], c[4], *args, code, nsub)
-        )
+        x = np.array(step_components(x[0], x[1], x[2], x[3], om[k], c[0], c[1], c[2], c[3], c[4], *args, code, nsub))
     return out

@@ -572,20 +572,34 @@ def params_to_toml(params: EHAParams) -> str:
         "",
     ]
     for name, lv in params.leakage.items():
-        out += [f"[leakage.{name}]", f"coefficient_m3_per_s_pa = {_fmt(lv.coefficient)}",
-                f"offset_m3_per_s = {_fmt(lv.offset)}"]
+        out += [
+            f"[leakage.{name}]",
+            f"coefficient_m3_per_s_pa = {_fmt(lv.coefficient)}",
+            f"offset_m3_per_s = {_fmt(lv.offset)}",
+        ]
         if np.isfinite(lv.valve_volts):
             out.append(f"valve_volts = {_fmt(lv.valve_volts)}")
         out.append("")
     for name, fr in params.friction.items():
-        out += [f"[friction.{name}]", f"a1_n_s2_per_m2 = {_fmt(fr.a1)}", f"a2_n_s_per_m = {_fmt(fr.a2)}",
-                f"a3_n = {_fmt(fr.a3)}"]
+        out += [
+            f"[friction.{name}]",
+            f"a1_n_s2_per_m2 = {_fmt(fr.a1)}",
+            f"a2_n_s_per_m = {_fmt(fr.a2)}",
+            f"a3_n = {_fmt(fr.a3)}",
+        ]
         if np.isfinite(fr.valve_volts):
             out.append(f"valve_volts = {_fmt(fr.valve_volts)}")
         out.append("")
     for c in params.conditions:
-        out += ["[[condition]]", f"number = {c.number}", f"name = {_fmt(c.name)}", f"short = {_fmt(c.short)}",
-                f"leakage = {_fmt(c.leakage.name)}", f"friction = {_fmt(c.friction.name)}", ""]
+        out += [
+            "[[condition]]",
+            f"number = {c.number}",
+            f"name = {_fmt(c.name)}",
+            f"short = {_fmt(c.short)}",
+            f"leakage = {_fmt(c.leakage.name)}",
+            f"friction = {_fmt(c.friction.name)}",
+            "",
+        ]
     out += [
         "[filters]",
         f"initial_mode_probabilities = {_fmt(f.initial_mode_probabilities)}",

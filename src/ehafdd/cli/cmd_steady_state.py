@@ -26,8 +26,12 @@ def register(sub: Any) -> None:
         "--plant lumped solves the closed-form balance of eq. 6-4 at the nine named valve settings of Table 4-3.",
     )
     p.add_argument("--speed", type=float, required=True, metavar="RAD_S", help="pump speed [rad/s]")
-    p.add_argument("--leak-volts", type=float, default=10.0, metavar="V", help="leakage valve command [V] (10 = closed)")
-    p.add_argument("--friction-volts", type=float, default=0.0, metavar="V", help="friction valve command [V] (0 = open)")
+    p.add_argument(
+        "--leak-volts", type=float, default=10.0, metavar="V", help="leakage valve command [V] (10 = closed)"
+    )
+    p.add_argument(
+        "--friction-volts", type=float, default=0.0, metavar="V", help="friction valve command [V] (0 = open)"
+    )
     p.add_argument("--plant", choices=["lumped"], default="lumped", help="plant model (default: lumped)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_params_option(p)
@@ -45,8 +49,14 @@ def run(args: argparse.Namespace) -> int:
             f"got {args.leak_volts:g}/{args.friction_volts:g}"
         )
     ss = steady_state(args.speed, cond, params.actuator)
-    out = {"plant": args.plant, "speed_rad_s": args.speed, "leak_volts": args.leak_volts,
-           "friction_volts": args.friction_volts, "condition": cond.number, **ss.to_dict()}
+    out = {
+        "plant": args.plant,
+        "speed_rad_s": args.speed,
+        "leak_volts": args.leak_volts,
+        "friction_volts": args.friction_volts,
+        "condition": cond.number,
+        **ss.to_dict(),
+    }
     if args.json:
         print_json(out)
     else:

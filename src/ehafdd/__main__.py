@@ -1,0 +1,5 @@
+"""``python -m ehafdd``."""
+
+from .cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,5 @@
+"""``python -m ehafdd.cli``."""
+
+from . import main
+
+raise SystemExit(main())
