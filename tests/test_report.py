@@ -1,0 +1,161 @@
+"""Report: thesis reference data, tables, plots and the self-contained HTML (headless Chromium)."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ehafdd import metrics as mt
+from ehafdd import report
+from ehafdd.experiments import ReproductionResult, Trace
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def test_thesis_reference_values_from_text() -> None:
+    # Table 6-6 first diagonal entries as printed (80.13 %, 64.47 %), Table 6-12 last (97.67 %).
+    tab, m = report.thesis_confusion("test1", "unfiltered", "imm-ekf")  # type: ignore[misc]
+    assert tab == "Table 6-6"
+    assert m[0, 0] == pytest.approx(0.8013) and m[1, 1] == pytest.approx(0.6447)
+    # rows = model, columns = true condition: Table 6-6 row "Major Leakage" / column "Minor Leakage" is 15.25 %
+    assert m[2, 1] == pytest.approx(0.1525)
+    assert report.thesis_confusion("test1", "filtered", "imm-svsf-fbl")[1][8, 8] == pytest.approx(0.9767)  # type: ignore[index]
+    # Table 6-14 is printed transposed: its printed row "Normal" (77.45, 7.41, 8.93, ...) is column "Normal" here
+    m14 = report.thesis_confusion("test2", "unfiltered", "imm-ekf")[1]  # type: ignore[index]
+    np.testing.assert_allclose(m14[:3, 0], [0.7745, 0.0741, 0.0893])
+    for test in ("test1", "test2"):
+        for meas in ("unfiltered", "filtered"):
+            for s in report.STRATEGY_LABELS:
+                mm = report.thesis_confusion(test, meas, s)[1]  # type: ignore[index]
+                np.testing.assert_allclose(mm.sum(axis=0), 1.0, atol=0.0015)  # columns sum to 1 (rounding)
+    # RMSE: text values, not the 6-decimal rounding of the shared JSON (8.89e-9 m, Table 6-13)
+    tab, r = report.thesis_rmse("test1", "filtered", "imm-svsf-vbl")  # type: ignore[misc]
+    assert tab == "Table 6-13" and r["position_m"] == pytest.approx(8.89e-9)
+    assert report.thesis_rmse("test1", "unfiltered", "imm-ekf")[1]["pressure_pa"] == pytest.approx(8.42e4)  # type: ignore[index]
+    assert report.thesis_rmse("test2", "filtered", "imm-ekf") is None
+
+
+def _synthetic_result() -> ReproductionResult:
+    rng = np.random.default_rng(3)
+    t = np.arange(900) * 0.01
+    lab = np.repeat(np.arange(1, 10), 100)
+    P = rng.dirichlet(np.ones(9) * 0.3, size=t.size)
+    P[np.arange(t.size), lab - 1] += 1.5
+    P /= P.sum(axis=1, keepdims=True)
+    cm = mt.confusion_matrix(P, lab)
+    x = np.column_stack([np.sin(t), np.cos(t), -np.sin(t), 1e5 * np.cos(t)])
+    thesis = {
+        "table": "Table 6-6",
+        "confusion": report.thesis_confusion("test1", "unfiltered", "imm-ekf")[1],  # type: ignore[index]
+        "mean_correct_probability": 0.5,
+        "rmse_table": "Table 6-9",
+        "rmse": report.thesis_rmse("test1", "unfiltered", "imm-ekf")[1],  # type: ignore[index]
+    }
+    entry = {
+        "confusion": cm.tolist(),
+        "mean_correct_probability": mt.mean_correct_probability(cm),
+        "accuracy": 0.75,
+        "rmse": {"position_m": 2.0e-6, "velocity_m_s": 1e-3, "acceleration_m_s2": 0.2, "pressure_pa": 5e4},
+        "detection_delay_s": [0.01] * 8,
+        "isolation_delay_s": [0.02] * 8,
+        "switches": [{"time_s": float(k), "from": k, "to": k + 1} for k in range(1, 9)],
+        "false_alarm_rate": 0.0,
+        "dx": {"true_detection_rate": 0.9},
+        "thesis": thesis,
+    }
+    seg = np.full((13, 9), 0.01)
+    seg[:, 0] = np.linspace(0.9, 0.0, 13)
+    summary = {
+        "schema": "ehafdd.reproduce/1",
+        "meta": {"seeds": 1, "quick": True},
+        "test1": {"unfiltered": {"imm-ekf": entry}},
+        "test3": {
+            "filtered": {
+                "imm-svsf-vbl": {
+                    "mode_probability_mean_by_segment": seg.tolist(),
+                    "leak_volts": [10, 2.2, 2.15, 2.1, 2.05, 2, 1.95, 1.9, 1.85, 1.8, 1.75, 1.7, 1.65],
+                    "segment_edges_s": list(range(0, 28, 2)),
+                    "peak_leak_volts": {"Normal": 10.0},
+                    "thesis": {"peak_leak_volts": {"Normal": 10.0}},
+                }
+            }
+        },
+    }
+    tr1 = Trace("test1", "unfiltered", "imm-ekf", "synthetic", t, lab, P, x, x + 0.01, x)
+    t3 = np.arange(260) * 0.1
+    tr3 = Trace("test3", "filtered", "imm-svsf-vbl", "synthetic", t3, np.zeros(260, int), P[:260], x[:260], x[:260])
+    return ReproductionResult(summary=summary, traces=(tr1, tr3))
+
+
+def test_write_outputs_tables_and_values(tmp_path: Path) -> None:
+    res = _synthetic_result()
+    files = report.write_outputs(res, tmp_path)
+    names = {p.name for p in files}
+    assert {"summary.json", "report.html", "tables.md", "rmse.csv", "overview.csv"} <= names
+    assert "test1_unfiltered_imm-ekf_confusion.png" in names and "test1_unfiltered_imm-ekf_modes.png" in names
+    assert "test3_filtered_imm-svsf-vbl_growing_leakage.png" in names
+    for p in files:
+        assert p.exists() and p.stat().st_size > 0
+    assert json.loads((tmp_path / "summary.json").read_text())["schema"] == "ehafdd.reproduce/1"
+    # diagonal CSV: difference = ours - thesis for the Normal column
+    lines = (tmp_path / "tables" / "diagonal_test1_unfiltered_imm-ekf.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    row = dict(zip(head, lines[1].split(","), strict=True))
+    ours = res.summary["test1"]["unfiltered"]["imm-ekf"]["confusion"][0][0]
+    assert float(row["thesis"]) == pytest.approx(0.8013)
+    assert float(row["ours"]) == pytest.approx(ours)
+    assert float(row["difference"]) == pytest.approx(ours - 0.8013)
+    html = (tmp_path / "report.html").read_text()
+    assert "http://" not in html and "https://" not in html  # self-contained
+    assert f"{100 * ours:.1f}" in html and "80.1" in html
+    assert html.count("data:image/png;base64,") == len([n for n in names if n.endswith(".png")])
+
+
+def test_jsonable_turns_nan_into_null() -> None:
+    assert report.jsonable({"a": np.float64("nan"), "b": np.arange(2), "c": (np.int32(3), True)}) == {
+        "a": None,
+        "b": [0, 1],
+        "c": [3, True],
+    }
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")
+def test_report_renders_in_headless_chromium(tmp_path: Path) -> None:
+    report.write_outputs(_synthetic_result(), tmp_path / "out")
+    page = (tmp_path / "out" / "report.html").resolve()
+    cmd = [
+        str(CHROMIUM),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--virtual-time-budget=5000",
+    ]
+    dom = subprocess.run(
+        [*cmd, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=60, check=False
+    ).stdout
+    assert "<table" in dom, "chromium did not render the report"
+    n_tables = len(re.findall(r"<table", dom))
+    n_imgs = len(re.findall(r"<img [^>]*src=\"data:image/png;base64,", dom))
+    assert n_tables >= 6
+    assert n_imgs == len(list((tmp_path / "out" / "plots").glob("*.png")))
+    assert "Table 6-6" in dom
+    shot = tmp_path / "shot.png"
+    subprocess.run(
+        [*cmd, f"--screenshot={shot}", "--window-size=1280,2000", page.as_uri()],
+        capture_output=True,
+        timeout=60,
+        check=False,
+    )
+    assert shot.exists() and shot.stat().st_size > 10_000
