@@ -1,0 +1,695 @@
+"""The Chapter 6 experiments: Tests 1-3 on the rig simulator, scored against the thesis.
+
+:func:`reproduce` simulates each test with the rig plant (:func:`ehafdd.plant.simulate`),
+builds unfiltered and filtered measurements, runs the three IMM strategies
+(:func:`ehafdd.imm.diagnose`) and scores them with :mod:`ehafdd.metrics`, over
+``seeds`` Monte Carlo runs (different sensor-noise / plant seeds).  The result holds
+the JSON summary and decimated time series for the plots of :mod:`ehafdd.report`.
+
+Tests
+-----
+Test 1 (Section 6.1)
+    Scenario ``test1``: +-106.81 rad/s steps reversing every second, conditions 1..9 for
+    1 s each (Table 6-5).  Confusion matrices (Tables 6-6..6-8, 6-10..6-12), RMSE
+    (Tables 6-9, 6-13), delays after each of the eight changes.
+Test 2 (Section 6.2)
+    Scenarios ``test2-1`` .. ``test2-9``: random-amplitude steps, each condition run on
+    its own for 10 s; column j of the confusion matrix is the mean mode probability of
+    the run in condition j (Tables 6-14..6-19).  Isolation delay from the run start.
+Test 3 (Section 6.3)
+    Scenario ``test3``: growing leakage, the 13 valve levels of Table 6-20, 2 s each at
+    +-109.9 rad/s.  The thesis ran all three strategies on *filtered* data and reports
+    only figures (mean mode probability per level, Figures 6-45, 6-47, 6-49); we do the
+    same and also run unfiltered data (cheap).  Score: mean mode probability per level
+    (13 x 9) and the level at which each leakage mode peaks (the thesis: at 10, 2 and
+    1.75 V).
+
+Measurement noise R
+-------------------
+By default R is estimated by eq. (6-8) (:func:`ehafdd.signals.measurement_noise_cov`)
+on the thesis segment, 1.1 s .. 1.9 s of the Test-1 run of the same seed (a constant-
+speed stretch in minor leakage), separately for unfiltered and filtered measurements,
+diagonal only as in the thesis.  The position entry keeps the encoder rule
+R_p = (1 um)^2 = 1e-12 m^2 of the thesis (the position ramps over the segment, so its
+sample variance is not noise).  ``use_thesis_r=True`` uses the printed R values of
+Section 6.1 instead.  Both are reported (``meta.measurement_noise``).
+
+Scoring conventions
+-------------------
+* Confusion matrices: mean of the *raw* mode probabilities per true condition (the
+  200-sample moving average changes the means only within 20 ms of each change).
+* Decisions, accuracy and delays: argmax of the 200-sample moving-average
+  probabilities (what the thesis plots), delays held for 50 ms.
+* RMSE ``rmse``: combined IMM estimate against the SVSF measurement vector
+  z = [x, v, a, dP] of the same measurement kind (the only reference the rig had, and
+  so what Tables 6-9/6-13 can be); ``rmse_true``: against the simulator's true states.
+* False-alarm rate: samples of steady normal running (after ``settle_s`` from the run
+  start or a change) whose decision is not Normal.
+
+Summary schema (``summary.json``)
+---------------------------------
+``{"schema": "ehafdd.reproduce/1", "meta": {...},
+"test1": {"unfiltered"|"filtered": {strategy: entry}},
+"test2": {...same...}, "test3": {"filtered"|"unfiltered": {strategy: test3-entry}}}``
+where an entry holds ``confusion`` (9x9, MC mean), ``confusion_std``,
+``correct_mode_probability`` (9), ``mean_correct_probability`` (+ ``_std``),
+``accuracy`` (+ ``_std``), ``accuracy_hysteresis``, ``rmse`` / ``rmse_std`` /
+``rmse_true`` ({state: value}), ``detection_delay_s`` and ``isolation_delay_s`` (per
+change, MC mean), ``switches``, ``false_alarm_rate``, ``dx`` (DX-benchmark metrics),
+``nis`` (when the IMM reports innovations), ``runtime_s`` and ``thesis`` (the thesis
+table name, confusion matrix, diagonal, mean and RMSE where printed).  A Test-3 entry
+holds ``mode_probability_mean_by_segment`` (13x9), ``leak_volts``,
+``segment_edges_s``, ``peak_leak_volts`` and ``thesis.peak_leak_volts``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from . import metrics as mt
+from ._version import __version__
+from .errors import EhafddError
+from .params import EHAParams, default_params
+from .signals import measurement_noise_cov
+
+__all__ = [
+    "STRATEGIES",
+    "MEASUREMENTS",
+    "TESTS",
+    "ReproduceConfig",
+    "Trace",
+    "ReproductionResult",
+    "estimate_measurement_noise",
+    "params_with_noise",
+    "quick_scenario",
+    "reproduce",
+]
+
+STRATEGIES = ("imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl")
+MEASUREMENTS = ("unfiltered", "filtered")
+TESTS = ("test1", "test2", "test3")
+
+#: Thesis segment of eq. (6-8): 1.1 s .. 1.9 s of Test 1 (Figure 6-3).
+R_SEGMENT_S = (1.1, 1.9)
+#: Leakage-mode peaks stated for Test 3 (Figures 6-45/6-47/6-49): Normal at 10 V,
+#: Minor Leakage at 2 V, Major Leakage at 1.75 V (Table 4-3 voltages).
+TEST3_THESIS_PEAKS_V = {"Normal": 10.0, "Minor Leakage": 2.0, "Major Leakage": 1.75}
+
+
+class ExperimentError(EhafddError, ValueError):
+    """An experiment option is invalid."""
+
+
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """Options of :func:`reproduce`.
+
+    Parameters
+    ----------
+    tests : tuple of str
+        Subset of :data:`TESTS`.
+    seeds : int
+        Number of Monte Carlo runs (seeds ``seed0 .. seed0 + seeds - 1``).
+    seed0 : int
+        First seed.
+    quick : bool
+        Short version for CI: segments scaled by ``quick_scale`` (input period too).
+    quick_scale : float
+        Time scale of the quick version.
+    use_thesis_r : bool
+        Use the printed R of Section 6.1 instead of eq. (6-8) on the data.
+    params : EHAParams or None
+        Filter-bank parameters (default: the packaged thesis parameters).
+    strategies : tuple of str
+    measurements : tuple of str
+    hold_s : float
+        Persistence of a decision for the delay metrics [s].
+    settle_s : float
+        Transient excluded from the steady normal-running false-alarm rate [s].
+    hysteresis : float
+        Probability margin of the hysteresis decision accuracy.
+    trace_step : int
+        Decimation of the time series kept for plots (first seed only).
+    fast : bool
+        Use the compiled IMM fast path.
+    """
+
+    tests: tuple[str, ...] = TESTS
+    seeds: int = 1
+    seed0: int = 0
+    quick: bool = False
+    quick_scale: float = 0.25
+    use_thesis_r: bool = False
+    params: EHAParams | None = None
+    strategies: tuple[str, ...] = STRATEGIES
+    measurements: tuple[str, ...] = MEASUREMENTS
+    hold_s: float = 0.05
+    settle_s: float = 0.1
+    hysteresis: float = 0.1
+    trace_step: int = 10
+    fast: bool = True
+
+    def __post_init__(self) -> None:
+        bad = [t for t in self.tests if t not in TESTS]
+        if bad or not self.tests:
+            raise ExperimentError(f"tests: unknown {bad} (choose from {', '.join(TESTS)})")
+        bad = [s for s in self.strategies if s not in STRATEGIES]
+        if bad or not self.strategies:
+            raise ExperimentError(f"strategies: unknown {bad} (choose from {', '.join(STRATEGIES)})")
+        bad = [m for m in self.measurements if m not in MEASUREMENTS]
+        if bad or not self.measurements:
+            raise ExperimentError(f"measurements: unknown {bad} (choose from {', '.join(MEASUREMENTS)})")
+        if self.seeds < 1:
+            raise ExperimentError(f"seeds must be >= 1, got {self.seeds}")
+        if not 0 < self.quick_scale <= 1:
+            raise ExperimentError(f"quick_scale must be in (0, 1], got {self.quick_scale}")
+        if self.trace_step < 1:
+            raise ExperimentError(f"trace_step must be >= 1, got {self.trace_step}")
+
+    @property
+    def time_scale(self) -> float:
+        """Factor applied to every scenario duration (1 for the full run)."""
+        return self.quick_scale if self.quick else 1.0
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Decimated time series of one strategy on one run (for plots).
+
+    Attributes
+    ----------
+    test, measurement, strategy, label : str
+    t : ndarray, shape (T,)  [s]
+    true_condition : ndarray of int, shape (T,)
+        0 where the valves sit between named conditions (Test 3).
+    probabilities : ndarray, shape (T, n)
+        200-sample moving-average mode probabilities.
+    state : ndarray, shape (T, 4)
+        Combined IMM estimate [x, v, a, dP].
+    measured : ndarray, shape (T, 4)
+        SVSF measurement vector of the same kind [x, v, a, dP].
+    truth : ndarray, shape (T, 4) or None
+        Simulator truth.
+    """
+
+    test: str
+    measurement: str
+    strategy: str
+    label: str
+    t: NDArray[np.float64]
+    true_condition: NDArray[np.int64]
+    probabilities: NDArray[np.float64]
+    state: NDArray[np.float64]
+    measured: NDArray[np.float64]
+    truth: NDArray[np.float64] | None = None
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Columns t, condition, p1..pn, x1..x4 (estimate), z1..z4, and truth if known."""
+        d: dict[str, Any] = {"t": self.t, "condition": self.true_condition}
+        for i in range(self.probabilities.shape[1]):
+            d[f"p{i + 1}"] = self.probabilities[:, i]
+        for i, n in enumerate(mt.STATE_NAMES):
+            d[f"est_{n}"] = self.state[:, i]
+            d[f"meas_{n}"] = self.measured[:, i]
+            if self.truth is not None:
+                d[f"true_{n}"] = self.truth[:, i]
+        return pd.DataFrame(d)
+
+
+@dataclass(frozen=True)
+class ReproductionResult:
+    """Output of :func:`reproduce`.
+
+    Attributes
+    ----------
+    summary : dict
+        JSON-ready summary (schema in the module docstring).
+    traces : tuple of Trace
+        Time series of the first seed for the plots.
+    config : ReproduceConfig
+    """
+
+    summary: dict[str, Any]
+    traces: tuple[Trace, ...] = field(default_factory=tuple)
+    config: ReproduceConfig = field(default_factory=ReproduceConfig)
+
+
+# --------------------------------------------------------------------------- building blocks
+
+
+def quick_scenario(scenario: Any, scale: float) -> Any:
+    """``scenario`` with every segment and the input period shortened by ``scale``."""
+    if scale == 1.0:
+        return scenario
+    segs = tuple(dataclasses.replace(s, duration_s=s.duration_s * scale) for s in scenario.segments)
+    opts = dict(scenario.input.options)
+    if "period_s" in opts:
+        opts["period_s"] = float(opts["period_s"]) * scale
+    inp = dataclasses.replace(scenario.input, options=opts)
+    return scenario.replace(segments=segs, input=inp)
+
+
+def estimate_measurement_noise(
+    run: pd.DataFrame, filtered: bool, segment_s: tuple[float, float] = R_SEGMENT_S, position_var: float = 1e-12
+) -> dict[str, NDArray[np.float64]]:
+    """R of eq. (6-8) for the EKF (2x2) and SVSF (4x4) on a segment of a run.
+
+    Diagonal only (the thesis's R are diagonal); the position variance is the encoder
+    rule ``position_var`` (resolution squared), not the sample variance of a ramp.
+
+    Returns
+    -------
+    dict
+        ``{"ekf": (2, 2), "svsf": (4, 4), "svsf_diag": (4,)}``.
+    """
+    from .measurements import measurements_from_run
+
+    meas = measurements_from_run(run, filtered=filtered)
+    full = measurement_noise_cov(meas.z_svsf, meas.t, start=segment_s[0], stop=segment_s[1])
+    d = np.diag(full).copy()
+    d[0] = position_var
+    return {"ekf": np.diag([d[0], d[3]]), "svsf": np.diag(d), "svsf_diag": d}
+
+
+def params_with_noise(params: EHAParams, noise: dict[str, dict[str, NDArray[np.float64]]]) -> EHAParams:
+    """Copy of ``params`` whose R matrices are ``noise[measurement][kind]``."""
+    r = dict(params.filters.measurement_noise_cov)
+    for meas, by_kind in noise.items():
+        for kind in ("ekf", "svsf"):
+            r[f"{kind}_{meas}"] = np.asarray(by_kind[kind], dtype=float)
+    return params.replace(filters=dataclasses.replace(params.filters, measurement_noise_cov=r))
+
+
+def _thesis_noise(params: EHAParams) -> dict[str, dict[str, NDArray[np.float64]]]:
+    out = {}
+    for meas in MEASUREMENTS:
+        f = meas == "filtered"
+        sv = np.asarray(params.filters.measurement_cov("svsf", f))
+        out[meas] = {"ekf": np.asarray(params.filters.measurement_cov("ekf", f)), "svsf": sv, "svsf_diag": np.diag(sv)}
+    return out
+
+
+def _simulate(name: str, cfg: ReproduceConfig, seed: int) -> pd.DataFrame:
+    from .plant import simulate
+    from .scenarios import load_scenario
+
+    sc = quick_scenario(load_scenario(name), cfg.time_scale)
+    return simulate(sc, plant="rig", seed=seed).to_pandas()
+
+
+def _labels_of(run: pd.DataFrame) -> NDArray[np.int64]:
+    return np.asarray(run["condition"].to_numpy(), dtype=np.int64)
+
+
+def _truth_of(run: pd.DataFrame) -> NDArray[np.float64] | None:
+    cols = ["position_true_m", "velocity_m_s", "acceleration_m_s2", "delta_p_true_pa"]
+    alt = ["position_m", "velocity_m_s", "acceleration_m_s2", "delta_p_pa"]
+    if all(c in run.columns for c in cols):
+        return run[cols].to_numpy(dtype=float)
+    if all(c in run.columns for c in alt):
+        return run[alt].to_numpy(dtype=float)
+    return None
+
+
+@dataclass(frozen=True)
+class _Scored:
+    """Per-run metrics of one strategy (one seed)."""
+
+    probabilities: NDArray[np.float64]  # raw (T, n)
+    smoothed: NDArray[np.float64]
+    state: NDArray[np.float64]
+    measured: NDArray[np.float64]
+    labels: NDArray[np.int64]
+    t: NDArray[np.float64]
+    truth: NDArray[np.float64] | None
+    nis: NDArray[np.float64] | None
+    nis_dof: int
+    runtime_s: float
+
+
+def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: bool, cfg: ReproduceConfig) -> _Scored:
+    from .imm import diagnose
+    from .measurements import measurements_from_run
+
+    t0 = time.perf_counter()
+    res = diagnose(run, strategy, params=params, filtered=filtered, fast=cfg.fast)
+    dt = time.perf_counter() - t0
+    meas = measurements_from_run(run, filtered=filtered)
+    nis_v, dof = _nis_of(res)
+    return _Scored(
+        probabilities=np.asarray(res.mode_probabilities, dtype=float),
+        smoothed=np.asarray(res.smoothed_probabilities, dtype=float),
+        state=np.asarray(res.state, dtype=float),
+        measured=meas.z_svsf,
+        labels=_labels_of(run),
+        t=run["t"].to_numpy(dtype=float),
+        truth=_truth_of(run),
+        nis=nis_v,
+        nis_dof=dof,
+        runtime_s=dt,
+    )
+
+
+def _nis_of(res: Any) -> tuple[NDArray[np.float64] | None, int]:
+    """NIS of the combined filter if the diagnosis result carries it (else None)."""
+    for name in ("nis", "normalized_innovation_squared"):
+        v = getattr(res, name, None)
+        if v is not None:
+            v = np.asarray(v, dtype=float)
+            if v.ndim == 2:  # per mode: take the mode-probability-weighted mean
+                v = np.sum(v * np.asarray(res.mode_probabilities), axis=1)
+            z = getattr(res, "innovations", None)
+            dof = (
+                int(np.asarray(z).shape[-1])
+                if z is not None
+                else (2 if "ekf" in str(getattr(res, "strategy", "")) else 4)
+            )
+            return v, dof
+    return None, 0
+
+
+def _trace(s: _Scored, test: str, meas: str, strat: str, label: str, step: int) -> Trace:
+    sl = slice(None, None, step)
+    return Trace(
+        test=test,
+        measurement=meas,
+        strategy=strat,
+        label=label,
+        t=s.t[sl].copy(),
+        true_condition=s.labels[sl].copy(),
+        probabilities=s.smoothed[sl].copy(),
+        state=s.state[sl].copy(),
+        measured=s.measured[sl].copy(),
+        truth=None if s.truth is None else s.truth[sl].copy(),
+    )
+
+
+def _score_runs(runs: Sequence[_Scored], cfg: ReproduceConfig, include_start: bool) -> dict[str, Any]:
+    """Metrics of one seed over one or several runs (Test 2: nine single-condition runs)."""
+    P = np.concatenate([r.probabilities for r in runs])
+    S = np.concatenate([r.smoothed for r in runs])
+    lab = np.concatenate([r.labels for r in runs])
+    n = P.shape[1]
+    keep = lab >= 1
+    cm = mt.confusion_matrix(P[keep], lab[keep], n)
+    dec = mt.argmax_decisions(S)
+    dec_h = mt.argmax_decisions(S, cfg.hysteresis)
+    acc = mt.accuracy(dec[keep], lab[keep])
+    acc_h = mt.accuracy(dec_h[keep], lab[keep])
+    rmse = mt.rmse(np.concatenate([r.state for r in runs]), np.concatenate([r.measured for r in runs]))
+    truths = [r.truth for r in runs]
+    rmse_true = (
+        mt.rmse(np.concatenate([r.state for r in runs]), np.concatenate(truths))  # type: ignore[arg-type]
+        if all(x is not None for x in truths)
+        else np.full(4, np.nan)
+    )
+    det: list[float] = []
+    iso: list[float] = []
+    switches: list[dict[str, Any]] = []
+    fa_num = 0.0
+    fa_den = 0
+    dx_parts = []
+    for r in runs:
+        ok = r.labels >= 1
+        if not ok.all():
+            continue
+        for d in mt.switch_delays(r.smoothed, r.labels, r.t, cfg.hold_s, include_start=include_start):
+            det.append(d.detection_delay_s)
+            iso.append(d.isolation_delay_s)
+            switches.append({"time_s": d.time_s, "from": d.previous, "to": d.condition})
+        dr = mt.argmax_decisions(r.smoothed)
+        fa = mt.false_alarm_rate(dr, r.labels, r.t, settle_s=cfg.settle_s)
+        nn = int(np.sum((r.labels == 1) & mt._steady_mask(r.labels, r.t, cfg.settle_s)))
+        if nn:
+            fa_num += fa * nn
+            fa_den += nn
+        dx_parts.append(mt.dx_metrics(r.smoothed, r.labels, r.t))
+    dx = _combine_dx(dx_parts, runs)
+    out: dict[str, Any] = {
+        "confusion": cm,
+        "accuracy": acc,
+        "accuracy_hysteresis": acc_h,
+        "rmse": rmse,
+        "rmse_true": rmse_true,
+        "detection_delay_s": np.asarray(det, dtype=float),
+        "isolation_delay_s": np.asarray(iso, dtype=float),
+        "switches": switches,
+        "false_alarm_rate": fa_num / fa_den if fa_den else float("nan"),
+        "dx": dx,
+        "runtime_s": float(sum(r.runtime_s for r in runs)),
+        "mean_correct_probability": mt.mean_correct_probability(cm),
+    }
+    if all(r.nis is not None for r in runs):
+        v = np.concatenate([r.nis for r in runs])  # type: ignore[misc]
+        out["nis"] = mt.consistency(v, runs[0].nis_dof).to_dict()
+    return out
+
+
+def _combine_dx(parts: Sequence[mt.DXMetrics], runs: Sequence[_Scored]) -> dict[str, Any]:
+    """Sample-weighted DX metrics over several runs (Test 2)."""
+    if not parts:
+        return {}
+    if len(parts) == 1:
+        return parts[0].to_dict()
+    nf = np.array([np.sum(r.labels != 1) for r in runs], dtype=float)
+    nh = np.array([np.sum(r.labels == 1) for r in runs], dtype=float)
+
+    def wavg(vals: Iterable[float], w: NDArray[np.float64]) -> float:
+        v = np.asarray(list(vals), dtype=float)
+        ok = np.isfinite(v) & (w > 0)
+        return float(np.sum(v[ok] * w[ok]) / np.sum(w[ok])) if ok.any() else float("nan")
+
+    # isolation accuracy is averaged over detected faulty samples: weight by them
+    ndet = np.array(
+        [
+            p.true_detection_rate * f if np.isfinite(p.true_detection_rate) else 0.0
+            for p, f in zip(parts, nf, strict=True)
+        ]
+    )
+    delays = tuple(d for p in parts for d in p.detection_delays_s)
+    comb = mt.DXMetrics(
+        true_detection_rate=wavg((p.true_detection_rate for p in parts), nf),
+        false_alarm_rate=wavg((p.false_alarm_rate for p in parts), nh),
+        isolation_accuracy=wavg((p.isolation_accuracy for p in parts), ndet),
+        detection_delays_s=delays,
+    )
+    return comb.to_dict()
+
+
+def _aggregate(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Monte Carlo mean (and std) of the per-seed metrics."""
+    first = per_seed[0]
+    out: dict[str, Any] = {}
+    for key in (
+        "confusion",
+        "accuracy",
+        "accuracy_hysteresis",
+        "mean_correct_probability",
+        "false_alarm_rate",
+        "detection_delay_s",
+        "isolation_delay_s",
+        "runtime_s",
+    ):
+        st = mt.monte_carlo([p[key] for p in per_seed])
+        out[key] = st.mean
+        if key in ("confusion", "accuracy", "mean_correct_probability", "detection_delay_s", "isolation_delay_s"):
+            out[f"{key}_std"] = st.std
+    out["correct_mode_probability"] = np.diagonal(out["confusion"]).copy()
+    out["correct_mode_probability_std"] = np.diagonal(out["confusion_std"]).copy()
+    for key in ("rmse", "rmse_true"):
+        st = mt.monte_carlo([p[key] for p in per_seed])
+        out[key] = dict(zip(mt.STATE_NAMES, st.mean.tolist(), strict=True))
+        if key == "rmse":
+            out["rmse_std"] = dict(zip(mt.STATE_NAMES, st.std.tolist(), strict=True))
+    out["switches"] = first["switches"]
+    dxk = [k for k in first["dx"] if k != "detection_delays_s"]
+    out["dx"] = {k: float(mt.monte_carlo([p["dx"].get(k, np.nan) for p in per_seed]).mean) for k in dxk}
+    if first["dx"]:
+        out["dx"]["detection_delays_s"] = mt.monte_carlo([p["dx"]["detection_delays_s"] for p in per_seed]).mean
+    if all("nis" in p for p in per_seed):
+        out["nis"] = {
+            "mean": float(np.mean([p["nis"]["mean"] for p in per_seed])),
+            "dof": first["nis"]["dof"],
+            "fraction_inside_95": float(np.mean([p["nis"]["fraction_inside_95"] for p in per_seed])),
+            "interval_95": first["nis"]["interval_95"],
+        }
+    out["seeds"] = len(per_seed)
+    return out
+
+
+def _thesis_block(test: str, meas: str, strat: str) -> dict[str, Any]:
+    from .report import thesis_confusion, thesis_rmse
+
+    blk: dict[str, Any] = {}
+    c = thesis_confusion(test, meas, strat)
+    if c is not None:
+        blk["table"] = c[0]
+        blk["confusion"] = c[1]
+        blk["correct_mode_probability"] = np.diagonal(c[1]).copy()
+        blk["mean_correct_probability"] = float(np.mean(np.diagonal(c[1])))
+    r = thesis_rmse(test, meas, strat)
+    if r is not None:
+        blk["rmse_table"] = r[0]
+        blk["rmse"] = r[1]
+    return blk
+
+
+def _test3_entry(per_seed: Sequence[_Scored], scenario: Any, cfg: ReproduceConfig) -> dict[str, Any]:
+    edges = np.concatenate([[0.0], np.cumsum([s.duration_s for s in scenario.segments])])
+    volts = [float(s.leak_volts) for s in scenario.segments]
+    means = mt.monte_carlo([mt.segment_means(s.probabilities, s.t, edges) for s in per_seed])
+    names = ("Normal", "Minor Leakage", "Major Leakage")
+    peaks = {nm: volts[int(np.nanargmax(means.mean[:, i]))] for i, nm in enumerate(names)}
+    s0 = per_seed[0]
+    rm = mt.monte_carlo([mt.rmse(s.state, s.measured) for s in per_seed]).mean
+    return {
+        "mode_probability_mean_by_segment": means.mean,
+        "mode_probability_mean_by_segment_std": means.std,
+        "leak_volts": volts,
+        "segment_edges_s": edges,
+        "peak_leak_volts": peaks,
+        "rmse": dict(zip(mt.STATE_NAMES, rm.tolist(), strict=True)),
+        "runtime_s": float(np.mean([s.runtime_s for s in per_seed])),
+        "samples": int(s0.t.size),
+        "seeds": len(per_seed),
+        "thesis": {"figures": "Figures 6-44..6-49", "peak_leak_volts": dict(TEST3_THESIS_PEAKS_V)},
+    }
+
+
+# --------------------------------------------------------------------------- driver
+
+
+def _progress(total: int, enabled: bool, desc: str) -> Any:
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, disable=not enabled, desc=desc, unit="run", leave=False)
+
+
+def reproduce(
+    config: ReproduceConfig | None = None,
+    progress: bool = False,
+    log: Callable[[str], None] | None = None,
+) -> ReproductionResult:
+    """Run the Chapter 6 experiments and score them against the thesis.
+
+    Parameters
+    ----------
+    config : ReproduceConfig, optional
+        Defaults: all tests, one seed, full length, R by eq. (6-8).
+    progress : bool
+        Show a tqdm progress bar (stderr).
+    log : callable, optional
+        Receives one-line status messages.
+
+    Returns
+    -------
+    ReproductionResult
+    """
+    cfg = config or ReproduceConfig()
+    params = cfg.params or default_params()
+    t_start = time.perf_counter()
+    seeds = list(range(cfg.seed0, cfg.seed0 + cfg.seeds))
+    n_strat = len(cfg.strategies)
+    n_meas = len(cfg.measurements)
+    total = 0
+    if "test1" in cfg.tests:
+        total += n_strat * n_meas * len(seeds)
+    if "test2" in cfg.tests:
+        total += 9 * n_strat * n_meas * len(seeds)
+    if "test3" in cfg.tests:
+        total += n_strat * n_meas * len(seeds)
+    bar = _progress(total, progress, "reproduce")
+    traces: list[Trace] = []
+    # per (test, meas, strat): list over seeds of per-seed metric dicts
+    scored: dict[tuple[str, str, str], list[Any]] = {}
+    noise_by_seed: dict[int, dict[str, dict[str, NDArray[np.float64]]]] = {}
+    from .scenarios import load_scenario
+
+    try:
+        for seed in seeds:
+            run1 = _simulate("test1", cfg, seed)
+            if cfg.use_thesis_r:
+                noise = _thesis_noise(params)
+            else:
+                seg = (R_SEGMENT_S[0] * cfg.time_scale, R_SEGMENT_S[1] * cfg.time_scale)
+                noise = {m: estimate_measurement_noise(run1, m == "filtered", seg) for m in MEASUREMENTS}
+            noise_by_seed[seed] = noise
+            p_seed = params_with_noise(params, noise)
+            first = seed == seeds[0]
+            if "test1" in cfg.tests:
+                for meas in cfg.measurements:
+                    for strat in cfg.strategies:
+                        bar.set_postfix_str(f"seed {seed} test1 {meas} {strat}")
+                        s = _diagnose(run1, strat, p_seed, meas == "filtered", cfg)
+                        scored.setdefault(("test1", meas, strat), []).append(_score_runs([s], cfg, False))
+                        if first:
+                            traces.append(_trace(s, "test1", meas, strat, "Table 6-5 sequence", cfg.trace_step))
+                        bar.update(1)
+            if "test2" in cfg.tests:
+                runs2 = {c: _simulate(f"test2-{c}", cfg, seed) for c in range(1, 10)}
+                for meas in cfg.measurements:
+                    for strat in cfg.strategies:
+                        per_cond = []
+                        for c, run in runs2.items():
+                            bar.set_postfix_str(f"seed {seed} test2-{c} {meas} {strat}")
+                            s = _diagnose(run, strat, p_seed, meas == "filtered", cfg)
+                            per_cond.append(s)
+                            if first:
+                                traces.append(_trace(s, "test2", meas, strat, f"condition {c} alone", cfg.trace_step))
+                            bar.update(1)
+                        scored.setdefault(("test2", meas, strat), []).append(_score_runs(per_cond, cfg, True))
+            if "test3" in cfg.tests:
+                run3 = _simulate("test3", cfg, seed)
+                for meas in cfg.measurements:
+                    for strat in cfg.strategies:
+                        bar.set_postfix_str(f"seed {seed} test3 {meas} {strat}")
+                        s = _diagnose(run3, strat, p_seed, meas == "filtered", cfg)
+                        scored.setdefault(("test3", meas, strat), []).append(s)
+                        if first:
+                            traces.append(_trace(s, "test3", meas, strat, "Table 6-20 growing leakage", cfg.trace_step))
+                        bar.update(1)
+            if log:
+                log(f"seed {seed} done ({time.perf_counter() - t_start:.1f} s)")
+    finally:
+        bar.close()
+
+    summary: dict[str, Any] = {"schema": "ehafdd.reproduce/1"}
+    for (test, meas, strat), vals in scored.items():
+        if test == "test3":
+            sc3 = quick_scenario(load_scenario("test3"), cfg.time_scale)
+            entry = _test3_entry(vals, sc3, cfg)
+        else:
+            entry = _aggregate(vals)
+            entry["thesis"] = _thesis_block(test, meas, strat)
+        summary.setdefault(test, {}).setdefault(meas, {})[strat] = entry
+    n0 = noise_by_seed[seeds[0]]
+    summary["meta"] = {
+        "ehafdd_version": __version__,
+        "tests": list(cfg.tests),
+        "seeds": cfg.seeds,
+        "seed0": cfg.seed0,
+        "quick": cfg.quick,
+        "time_scale": cfg.time_scale,
+        "plant": "rig",
+        "params": params.source or params.name,
+        "r_source": "thesis Section 6.1"
+        if cfg.use_thesis_r
+        else f"eq. 6-8 on test1 {R_SEGMENT_S[0]}-{R_SEGMENT_S[1]} s (x time scale), per seed",
+        "measurement_noise": {m: {"svsf_diag": np.asarray(n0[m]["svsf_diag"])} for m in MEASUREMENTS},
+        "hold_s": cfg.hold_s,
+        "settle_s": cfg.settle_s,
+        "hysteresis": cfg.hysteresis,
+        "fast": cfg.fast,
+        "wall_time_s": time.perf_counter() - t_start,
+    }
+    # meta first in the JSON
+    summary = {"schema": summary.pop("schema"), "meta": summary.pop("meta"), **summary}
+    return ReproductionResult(summary=summary, traces=tuple(traces), config=cfg)
