@@ -1,0 +1,314 @@
+"""Compiled core of the rig simulator: flow and force laws, right-hand side, and a
+fixed-step Rosenbrock (ROS2) integrator.
+
+The laws are documented in :mod:`ehafdd.plant.rig`.  Every function takes the rig
+constants as the float vector :meth:`RigParams.vector` (indices below), so the same
+compiled code serves the simulator, the steady-state solver and the calibration.
+
+Integrator: the two-stage Rosenbrock method ROS2 (Verwer, Spee, Blom & Hundsdorfer,
+SIAM J. Sci. Comput. 20, 1999) with gamma = 1 + 1/sqrt(2),
+
+    (I - gamma h J) k1 = f(y),  (I - gamma h J) k2 = f(y + h k1) - 2 k1,
+    y+ = y + h (3 k1 + k2) / 2,
+
+second order for any matrix J (a W-method) and L-stable, so the stiff pressure,
+check-valve, relief and Coulomb (tanh) modes are damped without tiny steps.  J is a
+forward-difference Jacobian formed once per output sample; inputs are held over the
+sample (zero-order hold, as the rig's 10 kHz controller).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .rig import IDX
+
+_DP = IDX["pump_displacement"]
+_A = IDX["piston_area"]
+_V0 = IDX["chamber_volume"]
+_M = IDX["mass"]
+_BETA = IDX["bulk_modulus"]
+_RHO = IDX["oil_density"]
+_CD = IDX["discharge_coefficient"]
+_PT = IDX["orifice_transition_pa"]
+_WMAX = IDX["motor_max_speed"]
+_WBW = IDX["motor_bandwidth_hz"]
+_ZETA = IDX["motor_damping"]
+_XI = IDX["pump_crossport_laminar"]
+_KG = IDX["pump_crossport_orifice"]
+_CEP = IDX["case_drain"]
+_PR = IDX["accumulator_pressure"]
+_KCV = IDX["check_valve_conductance"]
+_WCV = IDX["check_valve_smoothing_pa"]
+_PREL = IDX["relief_pressure"]
+_KRV = IDX["relief_conductance"]
+_WRV = IDX["relief_smoothing_pa"]
+_LG = IDX["leak_valve_gain"]
+_LVC = IDX["leak_valve_crack_volts"]
+_LW = IDX["leak_valve_width_volts"]
+_LP = IDX["leak_valve_exponent"]
+_FA = IDX["friction_valve_area"]
+_FVC = IDX["friction_valve_close_volts"]
+_FP = IDX["friction_valve_exponent"]
+_FMIN = IDX["friction_valve_min_fraction"]
+_FW = IDX["friction_valve_smoothing"]
+_FL = IDX["friction_valve_laminar"]
+_AX = IDX["aux_piston_area"]
+_CS = IDX["seal_viscous"]
+_FC = IDX["seal_coulomb"]
+_FS = IDX["seal_static"]
+_VST = IDX["stribeck_velocity"]
+_VS = IDX["coulomb_velocity"]
+
+N_STATE = 6
+#: columns of the kernel output
+OUT_COLUMNS = ("x", "v", "acc", "p_a", "p_b", "omega_m", "q_leak", "q_relief", "f_friction")
+N_OUT = len(OUT_COLUMNS)
+#: Jacobian finite-difference scales per state
+_SCALE = np.array([1e-2, 1e-2, 1e5, 1e5, 10.0, 1e3])
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+@njit(cache=True)
+def pos(u: float, w: float) -> float:
+    """Smooth ramp max(u, 0) of width w."""
+    return 0.5 * (u + math.sqrt(u * u + w * w))
+
+
+@njit(cache=True)
+def sq(dp: float, pt: float) -> float:
+    """Signed square-root law sgn(dp) sqrt|dp| with a laminar (linear) region below pt."""
+    return dp / math.sqrt(math.sqrt(dp * dp + pt * pt))
+
+
+@njit(cache=True)
+def softplus(u: float, w: float) -> float:
+    """w ln(1 + exp(u / w)), overflow-safe."""
+    z = u / w
+    if z > 30.0:
+        return u
+    return w * math.log1p(math.exp(z))
+
+
+@njit(cache=True)
+def leak_area(volts: float, p: np.ndarray) -> float:
+    """Needle-valve open area A_L(V) [m^2]."""
+    s = softplus(p[_LVC] - volts, p[_LW])
+    return p[_LG] * s ** p[_LP]
+
+
+@njit(cache=True)
+def friction_area(volts: float, p: np.ndarray) -> float:
+    """Friction-valve open area A_F(V) [m^2]."""
+    r = max(volts, 0.0) / p[_FVC]
+    return p[_FA] * (pos(1.0 - r ** p[_FP], p[_FW]) + p[_FMIN])
+
+
+@njit(cache=True)
+def crossport_flow(dp: float, p: np.ndarray) -> float:
+    """Pump cross-port leakage a -> b [m^3/s]."""
+    return p[_XI] * dp + p[_KG] * sq(dp, p[_PT])
+
+
+@njit(cache=True)
+def leak_flow(dp: float, volts: float, p: np.ndarray) -> float:
+    """Needle-valve flow a -> b [m^3/s] (eq. 5-9 with a laminar region)."""
+    return p[_CD] * leak_area(volts, p) * math.sqrt(2.0 / p[_RHO]) * sq(dp, p[_PT])
+
+
+@njit(cache=True)
+def relief_flow(dp: float, p: np.ndarray) -> float:
+    """Relief-valve flow a -> b [m^3/s]."""
+    return p[_KRV] * (pos(dp - p[_PREL], p[_WRV]) - pos(-dp - p[_PREL], p[_WRV]))
+
+
+@njit(cache=True)
+def check_flow(pc: float, p: np.ndarray) -> float:
+    """Make-up flow from the accumulator into a chamber at pressure pc [m^3/s]."""
+    return p[_KCV] * pos(p[_PR] - pc, p[_WCV])
+
+
+@njit(cache=True)
+def aux_pressure(q: float, volts: float, p: np.ndarray) -> float:
+    """Pressure drop across the friction valve for flow q [Pa] (signed).
+
+    Solves K_l dp + K_o sqrt(dp) = |q| for sqrt(dp) in the cancellation-free form
+    s = 2|q| / (K_o + sqrt(K_o^2 + 4 K_l |q|)).
+    """
+    ko = p[_CD] * friction_area(volts, p) * math.sqrt(2.0 / p[_RHO])
+    kl = p[_FL]
+    aq = abs(q)
+    s = 2.0 * aq / (ko + math.sqrt(ko * ko + 4.0 * kl * aq))
+    return math.copysign(s * s, q)
+
+
+@njit(cache=True)
+def friction_force(v: float, volts: float, p: np.ndarray) -> float:
+    """Total friction on the piston [N]: seals (viscous, Coulomb, Stribeck) + friction cylinder."""
+    th = math.tanh(v / p[_VS])
+    f = p[_CS] * v + p[_FC] * th
+    if p[_FS] != p[_FC]:
+        r = v / p[_VST]
+        f += (p[_FS] - p[_FC]) * math.exp(-r * r) * th
+    ax = p[_AX]
+    return f + ax * aux_pressure(ax * v, volts, p)
+
+
+@njit(cache=True)
+def motor_command(omega_cmd: float, p: np.ndarray) -> float:
+    """Command clipped to the +-10 V range of the drive [rad/s]."""
+    wmax = p[_WMAX]
+    return min(max(omega_cmd, -wmax), wmax)
+
+
+@njit(cache=True)
+def rhs(y: np.ndarray, wc: float, vl: float, vf: float, p: np.ndarray, dy: np.ndarray) -> None:
+    """dy/dt of the rig state y = [x, v, Pa, Pb, omega_m, domega_m] (written into dy)."""
+    x = y[0]
+    v = y[1]
+    pa = y[2]
+    pb = y[3]
+    wm = y[4]
+    dwm = y[5]
+    A = p[_A]
+    V0 = p[_V0]
+    beta = p[_BETA]
+    dp = pa - pb
+    wn = 2.0 * math.pi * p[_WBW]
+    q_pump = p[_DP] * wm
+    q_x = crossport_flow(dp, p)
+    q_l = leak_flow(dp, vl, p)
+    q_r = relief_flow(dp, p)
+    q_cda = p[_CEP] * (pa - p[_PR])
+    q_cdb = p[_CEP] * (pb - p[_PR])
+    q_cva = check_flow(pa, p)
+    q_cvb = check_flow(pb, p)
+    va = max(V0 + A * x, 0.05 * V0)
+    vb = max(V0 - A * x, 0.05 * V0)
+    ff = friction_force(v, vf, p)
+    dy[0] = v
+    dy[1] = (A * dp - ff) / p[_M]
+    dy[2] = beta / va * (q_pump - q_x - q_cda + q_cva - A * v - q_l - q_r)
+    dy[3] = beta / vb * (-q_pump + q_x - q_cdb + q_cvb + A * v + q_l + q_r)
+    dy[4] = dwm
+    dy[5] = wn * wn * (motor_command(wc, p) - wm) - 2.0 * p[_ZETA] * wn * dwm
+
+
+@njit(cache=True)
+def _lu(a: np.ndarray, piv: np.ndarray) -> None:
+    """In-place LU with partial pivoting of a small dense matrix."""
+    n = a.shape[0]
+    for k in range(n):
+        m = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                m = i
+        piv[k] = m
+        if m != k:
+            for j in range(n):
+                t = a[k, j]
+                a[k, j] = a[m, j]
+                a[m, j] = t
+        d = a[k, k]
+        for i in range(k + 1, n):
+            a[i, k] /= d
+            f = a[i, k]
+            for j in range(k + 1, n):
+                a[i, j] -= f * a[k, j]
+
+
+@njit(cache=True)
+def _solve(lu: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:
+    """Solve with the factors of :func:`_lu` (b overwritten by the solution)."""
+    n = lu.shape[0]
+    for k in range(n):
+        m = piv[k]
+        if m != k:
+            t = b[k]
+            b[k] = b[m]
+            b[m] = t
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= lu[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= lu[i, j] * b[j]
+        b[i] = s / lu[i, i]
+
+
+@njit(cache=True)
+def _outputs(y: np.ndarray, wc: float, vl: float, vf: float, p: np.ndarray, f0: np.ndarray, row: np.ndarray) -> None:
+    rhs(y, wc, vl, vf, p, f0)
+    dp = y[2] - y[3]
+    row[0] = y[0]
+    row[1] = y[1]
+    row[2] = f0[1]
+    row[3] = y[2]
+    row[4] = y[3]
+    row[5] = y[4]
+    row[6] = leak_flow(dp, vl, p)
+    row[7] = relief_flow(dp, p)
+    row[8] = friction_force(y[1], vf, p)
+
+
+@njit(cache=True)
+def integrate(
+    y: np.ndarray,
+    omega_cmd: np.ndarray,
+    leak_volts: np.ndarray,
+    friction_volts: np.ndarray,
+    p: np.ndarray,
+    dt: float,
+    n_sub: int,
+    out: np.ndarray,
+) -> None:
+    """Integrate over the samples of the inputs; ``out[k]`` holds the outputs at sample k
+    (before the step to k+1); ``y`` is advanced in place to the state after the last step."""
+    n = omega_cmd.shape[0]
+    ns = N_STATE
+    h = dt / n_sub
+    f0 = np.empty(ns)
+    f1 = np.empty(ns)
+    yt = np.empty(ns)
+    k1 = np.empty(ns)
+    k2 = np.empty(ns)
+    w = np.empty((ns, ns))
+    piv = np.empty(ns, dtype=np.int64)
+    for k in range(n):
+        wc = omega_cmd[k]
+        vl = leak_volts[k]
+        vf = friction_volts[k]
+        _outputs(y, wc, vl, vf, p, f0, out[k])
+        # forward-difference Jacobian at the sample start, W = I - gamma h J
+        for j in range(ns):
+            d = 1e-7 * max(abs(y[j]), _SCALE[j])
+            for i in range(ns):
+                yt[i] = y[i]
+            yt[j] += d
+            rhs(yt, wc, vl, vf, p, f1)
+            for i in range(ns):
+                w[i, j] = -GAMMA * h * (f1[i] - f0[i]) / d
+            w[j, j] += 1.0
+        _lu(w, piv)
+        for s in range(n_sub):
+            if s > 0:
+                rhs(y, wc, vl, vf, p, f0)
+            for i in range(ns):
+                k1[i] = f0[i]
+            _solve(w, piv, k1)
+            for i in range(ns):
+                yt[i] = y[i] + h * k1[i]
+            rhs(yt, wc, vl, vf, p, f1)
+            for i in range(ns):
+                k2[i] = f1[i] - 2.0 * k1[i]
+            _solve(w, piv, k2)
+            for i in range(ns):
+                y[i] += h * (1.5 * k1[i] + 0.5 * k2[i])

@@ -1,0 +1,287 @@
+r"""Rig constants (:class:`RigParams`), the valve laws, and the rig steady state.
+
+Physics of the rig simulator (continuous time; see ``docs/calibration.md``)
+--------------------------------------------------------------------------
+State :math:`y = [x, v, P_a, P_b, \omega_m, \dot\omega_m]`.
+
+Motor speed loop (Siemens drive with its PI loop, Section 4.2; about 20 Hz bandwidth,
+Section 5.3.2) as a second-order lag of the clipped command
+(:math:`\pm 10` V = :math:`\pm 3000` RPM):
+
+.. math:: \ddot\omega_m = \omega_n^2(\omega_c - \omega_m) - 2\zeta\omega_n\dot\omega_m
+
+Gear pump (eqs. 5-1, 5-2) with displacement :math:`D_p`, cross-port leakage (laminar
+:math:`\xi\Delta P` plus a gap-orifice part :math:`K_g\,\mathrm{sq}(\Delta P)`) and case
+drain :math:`C_{ep}(P_i - P_r)` of each port into the accumulator circuit at
+:math:`P_r` = 40 psi; the check valves feed make-up flow
+:math:`K_{cv}\,\mathrm{pos}(P_r - P_i)` back, which keeps each side at or above the floor.
+Chambers (one consistent volume definition, errata B4):
+
+.. math::
+
+    \dot P_a = \frac{\beta}{V_0 + A x}\big(D_p\omega_m - Q_{xp} - Q_{cd,a} + Q_{cv,a} - A v - Q_L - Q_{rv}\big)
+
+    \dot P_b = \frac{\beta}{V_0 - A x}\big(-D_p\omega_m + Q_{xp} - Q_{cd,b} + Q_{cv,b} + A v + Q_L + Q_{rv}\big)
+
+Leakage needle valve between the chambers (HydraForce SP08-25, 10 V closed), orifice law
+(eq. 5-9) with a laminar transition:
+:math:`Q_L = C_d A_L(V)\sqrt{2/\rho}\,\mathrm{sq}(\Delta P)`,
+:math:`A_L(V) = a_L\,[w_L \ln(1 + e^{(V_{c,L} - V)/w_L})]^{p_L}`.
+Relief valve (bidirectional, 500 psi = 3.447 MPa differential):
+:math:`Q_{rv} = K_{rv}[\mathrm{pos}(\Delta P - P_{rel}) - \mathrm{pos}(-\Delta P - P_{rel})]`.
+
+Piston: :math:`M\dot v = A\Delta P - F_f`, with seal friction
+:math:`c_s v + F_c\tanh(v/v_s) + (F_s - F_c)e^{-(v/v_{st})^2}\tanh(v/v_s)` plus the
+friction cylinder: the auxiliary cylinder (area :math:`A_x`) pushes its fluid
+:math:`Q_x = A_x v` through the friction valve (orifice :math:`K_o = C_d A_F(V)\sqrt{2/\rho}`
+in parallel with a laminar path :math:`K_l`), an incompressible closed circuit, so
+:math:`\Delta P_x` solves :math:`K_l \Delta P_x + K_o\sqrt{\Delta P_x} = |Q_x|` in closed form
+and the force is :math:`A_x \Delta P_x\,\mathrm{sgn}(v)`;
+:math:`A_F(V) = A_{F0}\,[\mathrm{pos}(1 - (V/V_{c,F})^{p_F}) + g_{min}]`.
+
+Here :math:`\mathrm{sq}(p) = p/(p^2 + p_t^2)^{1/4}` (square root law with a laminar region
+below :math:`p_t`) and :math:`\mathrm{pos}(u) = (u + \sqrt{u^2 + w^2})/2` (smooth ramp).
+
+Nothing of eq. (6-4) is used: offsets and dead-zones of the lumped model emerge from the
+square-root laws, the floor, the Coulomb friction and the motor loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ParameterError
+
+__all__ = [
+    "RigParams",
+    "load_rig_params",
+    "rig_params_from_dict",
+    "rig_params_to_toml",
+    "PSI",
+    "RPM",
+]
+
+PSI = 6894.757293168  # Pa
+RPM = 2.0 * math.pi / 60.0  # rad/s
+
+
+@dataclass(frozen=True)
+class RigParams:
+    """Constants of the rig simulator (SI units).  Defaults are the calibrated values.
+
+    Geometry and mass are those of Tables 5-1/6-1.  The per-chamber bulk modulus is half
+    the thesis estimate 2.07e8 Pa because the thesis identified beta with the lumped
+    compressibility term V0/beta (errata A8): two chambers of V0 with beta_rig give the
+    same hydraulic stiffness 2 beta_rig A^2 / V0 = beta A^2 / V0 as the lumped model.
+
+    Parameters
+    ----------
+    pump_displacement : float
+        Dp [m^3/rad] (Table 6-1).
+    piston_area : float
+        A [m^2].
+    chamber_volume : float
+        V0 [m^3], each chamber at mid stroke (pipe included).
+    mass : float
+        M [kg].
+    bulk_modulus : float
+        Per-chamber effective bulk modulus [Pa].
+    oil_density : float
+        rho [kg/m^3].
+    discharge_coefficient : float
+        Cd of both throttling valves.
+    orifice_transition_pa : float
+        p_t of the square-root law (laminar below) [Pa].
+    motor_max_speed : float
+        Speed at +-10 V command [rad/s] (3000 RPM).
+    motor_bandwidth_hz, motor_damping : float
+        Natural frequency [Hz] and damping ratio of the speed loop.
+    pump_crossport_laminar : float
+        xi [m^3/(s Pa)].
+    pump_crossport_orifice : float
+        K_g [m^3/(s Pa^0.5)].
+    case_drain : float
+        C_ep [m^3/(s Pa)] of each port.
+    accumulator_pressure : float
+        P_r [Pa] (40 psi).
+    check_valve_conductance, check_valve_smoothing_pa : float
+        K_cv [m^3/(s Pa)] and width of the smooth ramp [Pa].
+    relief_pressure : float
+        Differential cracking pressure [Pa] (500 psi).
+    relief_conductance, relief_smoothing_pa : float
+        K_rv [m^3/(s Pa)] and width [Pa].
+    leak_valve_gain, leak_valve_crack_volts, leak_valve_width_volts, leak_valve_exponent : float
+        a_L [m^2/V^p], V_c,L [V], w_L [V], p_L of the needle-valve area law.
+    friction_valve_area, friction_valve_close_volts, friction_valve_exponent : float
+        A_F0 [m^2], V_c,F [V], p_F of the friction-valve area law.
+    friction_valve_min_fraction, friction_valve_smoothing : float
+        g_min (area left when "closed") and width of the smooth closing.
+    friction_valve_laminar : float
+        K_l [m^3/(s Pa)] laminar path across the friction valve.
+    aux_piston_area : float
+        A_x of the friction cylinder [m^2].
+    seal_viscous : float
+        c_s [N s/m].
+    seal_coulomb, seal_static : float
+        F_c, F_s [N] (Stribeck peak; F_s = F_c disables it).
+    stribeck_velocity, coulomb_velocity : float
+        v_st and the tanh smoothing v_s [m/s].
+    """
+
+    pump_displacement: float = 5.57e-7
+    piston_area: float = 1.52e-3
+    chamber_volume: float = 1.08e-3
+    mass: float = 7.38
+    bulk_modulus: float = 1.035e8
+    oil_density: float = 870.0
+    discharge_coefficient: float = 0.7
+    orifice_transition_pa: float = 5.0e3
+    motor_max_speed: float = 3000.0 * RPM
+    motor_bandwidth_hz: float = 20.0
+    motor_damping: float = 0.7
+    pump_crossport_laminar: float = 1.06e-12
+    pump_crossport_orifice: float = 5.88e-9
+    case_drain: float = 1.0e-12
+    accumulator_pressure: float = 40.0 * PSI
+    check_valve_conductance: float = 1.0e-8
+    check_valve_smoothing_pa: float = 200.0
+    relief_pressure: float = 500.0 * PSI
+    relief_conductance: float = 1.0e-8
+    relief_smoothing_pa: float = 2.0e3
+    leak_valve_gain: float = 2.4e-6
+    leak_valve_crack_volts: float = 2.4
+    leak_valve_width_volts: float = 0.08
+    leak_valve_exponent: float = 1.0
+    friction_valve_area: float = 6.9e-6
+    friction_valve_close_volts: float = 2.65
+    friction_valve_exponent: float = 2.0
+    friction_valve_min_fraction: float = 0.02
+    friction_valve_smoothing: float = 0.02
+    friction_valve_laminar: float = 0.0
+    aux_piston_area: float = 1.52e-3
+    seal_viscous: float = 2144.0
+    seal_coulomb: float = 436.0
+    seal_static: float = 436.0
+    stribeck_velocity: float = 1.0e-3
+    coulomb_velocity: float = 1.0e-4
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ParameterError(f"rig.{f.name}: must be a finite number, got {v!r}")
+            if v < 0:
+                raise ParameterError(f"rig.{f.name}: must be >= 0, got {v!r}")
+        for name in ("piston_area", "chamber_volume", "mass", "bulk_modulus", "oil_density",
+                     "discharge_coefficient", "motor_max_speed", "motor_bandwidth_hz", "motor_damping",
+                     "coulomb_velocity", "stribeck_velocity", "leak_valve_width_volts",
+                     "friction_valve_close_volts", "friction_valve_smoothing", "orifice_transition_pa",
+                     "check_valve_smoothing_pa", "relief_smoothing_pa", "relief_pressure"):  # fmt: skip
+            if getattr(self, name) <= 0:
+                raise ParameterError(f"rig.{name}: must be > 0, got {getattr(self, name)!r}")
+
+    # ---------------------------------------------------------------- packing
+
+    def vector(self) -> NDArray[np.float64]:
+        """The fields as a float64 vector in declaration order (for the compiled kernel)."""
+        return np.array([float(getattr(self, f.name)) for f in dataclasses.fields(self)])
+
+    def replace(self, **changes: Any) -> RigParams:
+        """Copy with fields replaced."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain dict of the fields."""
+        return dataclasses.asdict(self)
+
+    # ---------------------------------------------------------------- valve laws
+
+    def leak_area_m2(self, volts: NDArray[np.float64] | float) -> NDArray[np.float64]:
+        """Open area A_L(V) of the leakage needle valve [m^2]."""
+        from ._kernel import leak_area
+
+        return np.vectorize(lambda u: leak_area(float(u), self.vector()))(np.asarray(volts, dtype=float))
+
+    def friction_area_m2(self, volts: NDArray[np.float64] | float) -> NDArray[np.float64]:
+        """Open area A_F(V) of the friction throttling valve [m^2]."""
+        from ._kernel import friction_area
+
+        return np.vectorize(lambda u: friction_area(float(u), self.vector()))(np.asarray(volts, dtype=float))
+
+    def friction_force(self, velocity: NDArray[np.float64] | float, friction_volts: float) -> NDArray[np.float64]:
+        """Total friction force F_f(v) on the piston [N] (seals plus friction cylinder)."""
+        from ._kernel import friction_force
+
+        p = self.vector()
+        return np.vectorize(lambda u: friction_force(float(u), float(friction_volts), p))(
+            np.asarray(velocity, dtype=float)
+        )
+
+    def leak_valve_flow(self, delta_p_pa: NDArray[np.float64] | float, leak_volts: float) -> NDArray[np.float64]:
+        """Flow through the leakage needle valve from chamber a to b [m^3/s]."""
+        from ._kernel import leak_flow
+
+        p = self.vector()
+        return np.vectorize(lambda u: leak_flow(float(u), float(leak_volts), p))(np.asarray(delta_p_pa, dtype=float))
+
+    def pump_leakage_flow(self, delta_p_pa: NDArray[np.float64] | float) -> NDArray[np.float64]:
+        """Pump cross-port leakage from port a to b [m^3/s] (case drain excluded)."""
+        from ._kernel import crossport_flow
+
+        p = self.vector()
+        return np.vectorize(lambda u: crossport_flow(float(u), p))(np.asarray(delta_p_pa, dtype=float))
+
+
+FIELD_NAMES = tuple(f.name for f in dataclasses.fields(RigParams))
+#: index of each field in :meth:`RigParams.vector`
+IDX = {n: i for i, n in enumerate(FIELD_NAMES)}
+
+
+def rig_params_from_dict(data: Mapping[str, Any], source: str = "<dict>", base: RigParams | None = None) -> RigParams:
+    """RigParams from a ``[rig]`` mapping; unknown keys are rejected (message names the key)."""
+    base = RigParams() if base is None else base
+    changes: dict[str, float] = {}
+    for k, v in data.items():
+        if k not in IDX:
+            raise ParameterError(f"{source}: rig.{k}: unknown key")
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ParameterError(f"{source}: rig.{k}: must be a number, got {v!r}")
+        changes[k] = float(v)
+    try:
+        return dataclasses.replace(base, **changes)
+    except ParameterError as exc:
+        raise ParameterError(f"{source}: {exc}") from None
+
+
+def load_rig_params(path: str | Path | None = None) -> RigParams:
+    """Rig constants from the ``[rig]`` table of a TOML file (defaults where absent or no file)."""
+    if path is None:
+        return RigParams()
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ParameterError(f"{p}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{p}: invalid TOML: {exc}") from None
+    rig = data.get("rig", {})
+    if not isinstance(rig, Mapping):
+        raise ParameterError(f"{p}: rig: must be a table")
+    return rig_params_from_dict(rig, source=str(p))
+
+
+def rig_params_to_toml(params: RigParams) -> str:
+    """A ``[rig]`` TOML table holding every field (round-trips through :func:`load_rig_params`)."""
+    lines = ["[rig]"]
+    for k, v in params.to_dict().items():
+        lines.append(f"{k} = {v!r}")
+    return "\n".join(lines) + "\n"
