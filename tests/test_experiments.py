@@ -1,0 +1,161 @@
+"""Experiments driver: R estimation, scoring conventions, quick end-to-end runs."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ehafdd import experiments as ex
+from ehafdd import metrics as mt
+
+
+def _synthetic_run(rng: np.random.Generator, sigma_x: float, sigma_p: float, T: int = 30000) -> pd.DataFrame:
+    dt = 1e-4
+    t = np.arange(T) * dt
+    v0 = 0.02  # constant velocity: the noise-free derivative is constant
+    x = v0 * t + sigma_x * rng.normal(size=T)
+    dp = 1.0e6 + sigma_p * rng.normal(size=T)
+    return pd.DataFrame(
+        {"t": t, "omega_cmd": np.full(T, 100.0), "position_m": x, "delta_p_pa": dp, "condition": np.ones(T, int)}
+    )
+
+
+def test_r_estimate_matches_white_noise_theory(rng: np.random.Generator) -> None:
+    sx, sp, dt = 1e-6, 5e4, 1e-4
+    run = _synthetic_run(rng, sx, sp)
+    r = ex.estimate_measurement_noise(run, filtered=False, segment_s=(1.1, 1.9))
+    d = r["svsf_diag"]
+    # central difference of white noise: var = 2 sx^2 / (2 dt)^2 = sx^2 / (2 dt^2)
+    assert d[1] == pytest.approx(sx**2 / (2 * dt**2), rel=0.06)
+    assert d[3] == pytest.approx(sp**2, rel=0.06)
+    assert d[0] == 1e-12  # encoder rule, not the variance of the ramp
+    np.testing.assert_array_equal(r["ekf"], np.diag([d[0], d[3]]))
+    np.testing.assert_array_equal(r["svsf"], np.diag(d))
+    # filtering removes most of the white-noise power (55 Hz of 5 kHz: about 1 %)
+    rf = ex.estimate_measurement_noise(run, filtered=True, segment_s=(1.1, 1.9))["svsf_diag"]
+    assert rf[3] < 0.03 * d[3] and rf[1] < 0.03 * d[1]
+
+
+def test_params_with_noise_replaces_r(params) -> None:  # noqa: ANN001
+    noise = {"filtered": {"ekf": np.diag([1.0, 2.0]), "svsf": np.diag([1.0, 2.0, 3.0, 4.0])}}
+    p2 = ex.params_with_noise(params, noise)
+    np.testing.assert_array_equal(p2.filters.measurement_cov("ekf", True), np.diag([1.0, 2.0]))
+    np.testing.assert_array_equal(p2.filters.measurement_cov("svsf", True), np.diag([1.0, 2.0, 3.0, 4.0]))
+    # the unfiltered R and the original object are untouched
+    np.testing.assert_array_equal(
+        p2.filters.measurement_cov("ekf", False), params.filters.measurement_cov("ekf", False)
+    )
+    assert params.filters.measurement_cov("ekf", True)[1, 1] == pytest.approx(1.7343e7)
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ex.ExperimentError, match="tests"):
+        ex.ReproduceConfig(tests=("test4",))
+    with pytest.raises(ex.ExperimentError, match="strategies"):
+        ex.ReproduceConfig(strategies=("imm-ukf",))
+    with pytest.raises(ex.ExperimentError, match="seeds"):
+        ex.ReproduceConfig(seeds=0)
+    assert ex.ReproduceConfig(quick=True).time_scale == 0.25
+    assert ex.ReproduceConfig().time_scale == 1.0
+
+
+def _scored(labels: np.ndarray, P: np.ndarray, dt: float = 0.01) -> ex._Scored:
+    T = labels.size
+    x = np.zeros((T, 4))
+    return ex._Scored(P, P, x, x + 1.0, labels, np.arange(T) * dt, x, None, 0, 0.5)
+
+
+def test_test2_scoring_combines_single_condition_runs() -> None:
+    # two single-condition runs (conditions 1 and 3) of a 3-mode bank
+    pa = np.tile([0.7, 0.2, 0.1], (10, 1))
+    pb = np.tile([0.1, 0.3, 0.6], (10, 1))
+    cfg = ex.ReproduceConfig(hold_s=0.02, settle_s=0.05)
+    out = ex._score_runs([_scored(np.ones(10, int), pa), _scored(np.full(10, 3), pb)], cfg, include_start=True)
+    cm = out["confusion"]
+    np.testing.assert_allclose(cm[:, 0], [0.7, 0.2, 0.1])
+    assert np.all(np.isnan(cm[:, 1]))
+    np.testing.assert_allclose(cm[:, 2], [0.1, 0.3, 0.6])
+    assert out["mean_correct_probability"] == pytest.approx(0.65)
+    assert out["accuracy"] == 1.0
+    np.testing.assert_allclose(out["isolation_delay_s"], [0.0, 0.0])  # right from the start
+    np.testing.assert_allclose(out["rmse"], np.ones(4))  # estimate 0 vs measurement 1
+    assert out["false_alarm_rate"] == 0.0
+    assert out["dx"]["true_detection_rate"] == 1.0 and out["dx"]["false_alarm_rate"] == 0.0
+
+
+def test_aggregate_over_seeds_is_mean_and_std() -> None:
+    cfg = ex.ReproduceConfig()
+    lab = np.repeat([1, 2], 10)
+    p1 = np.where(lab[:, None] == [1, 2], 0.8, 0.2)
+    p2 = np.where(lab[:, None] == [1, 2], 0.6, 0.4)
+    s = [ex._score_runs([_scored(lab, p)], cfg, False) for p in (p1, p2)]
+    agg = ex._aggregate(s)
+    np.testing.assert_allclose(np.diagonal(agg["confusion"]), [0.7, 0.7])
+    np.testing.assert_allclose(np.diagonal(agg["confusion_std"]), [np.std([0.8, 0.6], ddof=1)] * 2)
+    assert agg["seeds"] == 2
+    assert set(agg["rmse"]) == set(mt.STATE_NAMES)
+
+
+def _have_pipeline() -> bool:
+    try:
+        from ehafdd.imm import diagnose  # noqa: F401
+        from ehafdd.plant import simulate  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_pipeline = pytest.mark.skipif(not _have_pipeline(), reason="plant / imm not available")
+
+
+@needs_pipeline
+def test_quick_scenario_scales_durations() -> None:
+    from ehafdd.scenarios import load_scenario
+
+    sc = load_scenario("test1")
+    q = ex.quick_scenario(sc, 0.25)
+    assert q.duration_s == pytest.approx(0.25 * sc.duration_s)
+    assert q.input.options["period_s"] == pytest.approx(0.5)
+    np.testing.assert_array_equal(np.unique(q.condition_labels()), np.arange(1, 10))
+
+
+@needs_pipeline
+def test_quick_reproduce_test1_end_to_end(tmp_path: Path) -> None:
+    from ehafdd.cli import main
+
+    out = tmp_path / "q"
+    rc = main(["reproduce", "test1", "--quick", "--out", str(out), "--quiet", "--strategies", "imm-svsf-vbl"])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    e = s["test1"]["filtered"]["imm-svsf-vbl"]
+    cm = np.array(e["confusion"], dtype=float)
+    assert cm.shape == (9, 9)
+    np.testing.assert_allclose(cm.sum(axis=0), 1.0, atol=1e-9)  # probabilities: columns sum to one
+    assert 0.0 <= e["accuracy"] <= 1.0
+    assert len(e["detection_delay_s"]) == 8 and len(e["isolation_delay_s"]) == 8
+    assert e["thesis"]["table"] == "Table 6-11"
+    assert set(e["rmse"]) == set(mt.STATE_NAMES)
+    assert (out / "report.html").exists() and (out / "tables.md").exists()
+    assert s["meta"]["quick"] is True
+
+
+@pytest.mark.slow
+@needs_pipeline
+def test_full_reproduction(tmp_path: Path) -> None:
+    out = Path(os.environ.get("EHAFDD_FULL_OUT", tmp_path / "full"))
+    res = ex.reproduce(ex.ReproduceConfig())
+    from ehafdd.report import write_outputs
+
+    write_outputs(res, out)
+    s = res.summary
+    for test in ("test1", "test2"):
+        for meas in ("unfiltered", "filtered"):
+            for strat in ex.STRATEGIES:
+                cm = np.asarray(s[test][meas][strat]["confusion"], dtype=float)
+                np.testing.assert_allclose(cm.sum(axis=0), 1.0, atol=1e-9)
+    assert np.asarray(s["test3"]["filtered"]["imm-svsf-vbl"]["mode_probability_mean_by_segment"]).shape == (13, 9)
