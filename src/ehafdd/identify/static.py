@@ -291,9 +291,15 @@ def dead_zone_width(
     run: pd.DataFrame,
     velocity_tol_m_s: float = 5e-4,
     smooth_s: float | None = 0.02,
-    min_region_s: float = 0.01,
+    min_region_s: float = 0.005,
 ) -> pd.DataFrame:
-    """Zero-velocity regions of one sine run and their input widths [V].
+    """Zero-velocity input range around each input reversal of one sine run [V].
+
+    For every zero crossing of ``omega_cmd`` (not within half a crossing interval of the
+    run ends), the stopped samples (|v| < ``velocity_tol_m_s``) within +-half the interval to
+    the neighbouring crossings are collected; the width is the range of the input voltage
+    over them.  Taking all stopped samples of the window (not one contiguous run) keeps the
+    width intact when the velocity chatters across the threshold inside the dead band.
 
     Parameters
     ----------
@@ -306,34 +312,49 @@ def dead_zone_width(
         Savitzky-Golay window for the velocity (see :func:`~ehafdd.identify.runs.velocity_of`);
         None uses ``velocity_m_s`` as logged.
     min_region_s : float
-        Shorter stops (zero crossings of a moving piston) are ignored.
+        Crossings with less stopped time than this (a moving piston) give width 0.
 
     Returns
     -------
     DataFrame
-        ``t_start, t_stop, v_min, v_max, width_v``; regions touching the run ends are dropped.
+        ``t_cross, t_start, t_stop, v_min, v_max, width_v`` per reversal.
     """
     require_columns(run, ["t", "omega_cmd", "position_m"])
     v = velocity_of(run, smooth_s)
     t = run["t"].to_numpy(dtype=float)
+    dt = t[1] - t[0]
     volts = run["omega_cmd"].to_numpy(dtype=float) / RAD_S_PER_VOLT
     stopped = np.abs(v) < velocity_tol_m_s
-    edges = np.diff(stopped.astype(np.int8))
-    starts = list(np.flatnonzero(edges == 1) + 1)
-    stops = list(np.flatnonzero(edges == -1) + 1)
-    if stopped[0]:
-        starts.insert(0, 0)
-    if stopped[-1]:
-        stops.append(len(t))
+    s = np.sign(volts)
+    cross = np.flatnonzero((s[1:] != s[:-1]) & (s[1:] != 0)) + 1
+    # keep one index per reversal (a sign change through an exact zero counts once)
+    cross = cross[np.concatenate([[True], np.diff(cross) > 1])] if cross.size else cross
+    cols = ["t_cross", "t_start", "t_stop", "v_min", "v_max", "width_v"]
+    if cross.size == 0:
+        return pd.DataFrame(columns=cols)
+    gaps = np.diff(cross)
+    half = int(np.median(gaps) // 2) if gaps.size else cross[0]
     rows = []
-    for s0, s1 in zip(starts, stops, strict=True):
-        if s0 == 0 or s1 == len(t) or t[s1 - 1] - t[s0] < min_region_s:
+    for c in cross:
+        lo, hi = c - half, c + half
+        if lo < 0 or hi > len(t):
             continue
-        seg = volts[s0:s1]
+        idx = np.flatnonzero(stopped[lo:hi]) + lo
+        if idx.size * dt < min_region_s:
+            rows.append({"t_cross": t[c], "t_start": t[c], "t_stop": t[c], "v_min": 0.0, "v_max": 0.0, "width_v": 0.0})
+            continue
+        seg = volts[idx]
         rows.append(
-            {"t_start": t[s0], "t_stop": t[s1 - 1], "v_min": seg.min(), "v_max": seg.max(), "width_v": np.ptp(seg)}
+            {
+                "t_cross": t[c],
+                "t_start": t[idx[0]],
+                "t_stop": t[idx[-1]],
+                "v_min": seg.min(),
+                "v_max": seg.max(),
+                "width_v": float(np.ptp(seg)),
+            }
         )
-    return pd.DataFrame(rows, columns=["t_start", "t_stop", "v_min", "v_max", "width_v"])
+    return pd.DataFrame(rows, columns=cols)
 
 
 def dead_zone(runs: Sequence[pd.DataFrame], **kwargs: Any) -> DeadZoneResult:
@@ -353,7 +374,7 @@ def dead_zone(runs: Sequence[pd.DataFrame], **kwargs: Any) -> DeadZoneResult:
     for i, r in enumerate(runs):
         reg = dead_zone_width(r, **kwargs)
         if reg.empty:
-            raise DataError(f"dead-zone: run {i} has no zero-velocity region between input reversals")
+            raise DataError(f"dead-zone: run {i} has no input reversal away from the run ends")
         reg.insert(0, "run", i)
         regions.append(reg)
         widths.append(float(reg["width_v"].mean()))
