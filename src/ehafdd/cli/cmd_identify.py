@@ -331,7 +331,7 @@ def run(args: argparse.Namespace) -> int:
 
         _check_condition(params, args.condition)
         runs = _runs(args, params, steady_gain_scenarios(params, args.condition))
-        pts = pd.concat([steady_windows(r, settle_s=1.0) for r in runs], ignore_index=True)
+        pts = pd.concat([steady_windows(r, settle_s=2.0) for r in runs], ignore_index=True)
         res = steady_gain(pts)
         out = {"procedure": "steady-gain", "condition": args.condition, **res.to_dict()}
         if args.plot:

@@ -90,7 +90,7 @@ def friction_scenarios(
 
 
 def steady_gain_scenarios(
-    params: EHAParams, condition: int, volts: Sequence[float] = STEADY_GAIN_VOLTS, segment_s: float = 2.0
+    params: EHAParams, condition: int, volts: Sequence[float] = STEADY_GAIN_VOLTS, segment_s: float = 3.0
 ) -> list[dict[str, Any]]:
     """Section 5.3.2.2: one constant-input run per voltage (0.5 ... 9 V)."""
     seg = [_cond_seg(params, condition, segment_s)]

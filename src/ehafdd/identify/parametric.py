@@ -534,7 +534,7 @@ class OEModel:
         """The model written in z like Table 5-12."""
         nf = self.f.size - 1
         num = " + ".join(f"{c:.4g} z^{nf - self.nk - i}" for i, c in enumerate(self.b))
-        den = "z^%d" % nf + "".join(
+        den = f"z^{nf}" + "".join(
             f" {'+' if c >= 0 else '-'} {abs(c):.4g} z^{nf - i}" for i, c in enumerate(self.f[1:], start=1)
         )
         return f"({num}) / ({den})".replace(" z^0", "")

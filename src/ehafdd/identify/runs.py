@@ -131,7 +131,7 @@ def lumped_run(
     position_noise_m: float = 0.0,
     pressure_noise_pa: float = 0.0,
     quantization_m: float = 0.0,
-    config: ModelConfig = ModelConfig(),
+    config: ModelConfig | None = None,
     extra: dict[str, ArrayLike] | None = None,
 ) -> pd.DataFrame:
     """Run the lumped plant (eq. 6-4, the filter model) and return a canonical run.
@@ -151,7 +151,8 @@ def lumped_run(
         White measurement-noise standard deviations.
     quantization_m : float
         Encoder resolution (0 = none).
-    config : ModelConfig
+    config : ModelConfig, optional
+        Discretisation (default: ``ModelConfig()``, the implicit scheme).
     extra : dict, optional
         Further columns to attach (e.g. ``leak_volts``).
 
@@ -167,6 +168,7 @@ def lumped_run(
     c = np.asarray(condition.coefficients() if isinstance(condition, Condition) else condition, dtype=float)
     coeffs = np.ascontiguousarray(np.broadcast_to(c, (om.shape[0], 5)))
     a = actuator
+    config = ModelConfig() if config is None else config
     x = _lumped_loop(
         om,
         coeffs,
