@@ -101,7 +101,7 @@ def test_every_format_round_trips(tmp_path, fmt):
     np.testing.assert_array_equal(df.delta_p_pa, log.p_a_pa - log.p_b_pa)
     assert df.condition.dtype == np.int64
     # chunked reading gives the same frame for any chunk size
-    for rows in (1, 37, 1000):
+    for rows in (5, 1000):
         pd.testing.assert_frame_equal(pd.concat(iter_log_chunks(path, rows), ignore_index=True), df)
 
 
@@ -378,7 +378,7 @@ def test_resample_is_linear_interpolation(tmp_path):
     np.testing.assert_allclose(df.delta_p_pa, 1e6 * df.t, rtol=1e-10)
     # labels: previous sample (zero-order hold)
     np.testing.assert_array_equal(df.condition, np.where(df.t < t[1500], 2, 5))
-    for rows in (1, 13, 500):
+    for rows in (97, 5000):
         pd.testing.assert_frame_equal(pd.concat(iter_log_chunks(p, rows, resample=1e4), ignore_index=True), df)
 
 

@@ -66,7 +66,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from .errors import DataError
+from ..errors import DataError
 
 __all__ = [
     "CANONICAL_COLUMNS",
@@ -341,7 +341,7 @@ def min_filter_samples(order: int = 12, fs_hz: float = 1e4) -> int:
     ``sosfiltfilt`` needs more samples than its padding ``lowpass_padlen(sos)``; the
     padding depends only on the order (the number of sections), not on the cut-off.
     """
-    from .signals import butter_sos, lowpass_padlen
+    from ..signals import butter_sos, lowpass_padlen
 
     return lowpass_padlen(butter_sos(fs_hz / 10.0, fs_hz, order)) + 1
 
@@ -992,7 +992,7 @@ class _Options:
             raise DataError(f"missing must be 'error' or 'predict', got {missing!r}")
         schema = _as_schema(columns, units, delimiter)
         if params is None:
-            from .params import default_params
+            from ..params import default_params
 
             params = default_params()
         act = params.actuator

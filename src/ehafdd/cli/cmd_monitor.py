@@ -1,0 +1,186 @@
+"""``ehafdd monitor``: streaming condition monitoring of a log, stdin or a growing CSV."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from typing import Any
+
+from ..errors import EhafddError
+from ._common import add_command, add_params_option, get_params
+
+EXAMPLES = """\
+  ehafdd monitor rig.parquet --strategy imm-svsf-vbl --out probs.parquet
+  ehafdd monitor rig.csv --strategy imm-ekf --columns t=time,position_m=x_enc[mm] --units delta_p_pa=psi
+  some_daq_tool | ehafdd monitor - --strategy imm-ekf --chunk 2000 --json
+  ehafdd monitor rig.mat --check --json
+  ehafdd monitor growing.csv --follow --idle-timeout 30 --strategy imm-svsf-fbl --out live.parquet
+"""
+
+
+def register(sub: Any) -> None:
+    """Add the sub-command to ``sub``."""
+    p = add_command(
+        sub,
+        "monitor",
+        "diagnose a log or a live stream chunk by chunk, printing condition changes",
+        EXAMPLES,
+        description="Diagnose a log (CSV, Parquet, MAT), stdin ('-', CSV) or a growing CSV (--follow) chunk by chunk "
+        "in bounded memory. Filter state is carried across chunks, so the result equals one causal batch run. "
+        "Each change of the decided condition is printed as soon as it is detected (time, from, to, probability); "
+        "decimated mode probabilities go to --out (Parquet, renamed into place only when the run completes). "
+        "Bad input: one line on stderr, exit 2, no output file.",
+    )
+    p.add_argument("source", metavar="SOURCE", help="log file, or '-' for CSV on stdin")
+    p.add_argument("--strategy", default=None, choices=["imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"],
+                   help="FDD strategy (required unless --check)")  # fmt: skip
+    p.add_argument("--check", action="store_true",
+                   help="only validate the log as a batch diagnosis would (including the minimum length for the "
+                   "zero-phase Butterworth) and print what was read; no diagnosis")  # fmt: skip
+    p.add_argument("--chunk", type=int, default=10_000, metavar="N", help="samples per chunk (default 10000 = 1 s)")
+    p.add_argument("--decimate", type=int, default=100, metavar="N",
+                   help="keep every N-th sample in --out (default 100)")  # fmt: skip
+    p.add_argument("--out", metavar="FILE", default=None, help="Parquet file of decimated mode probabilities")
+    p.add_argument("--row-group", type=int, default=65_536, metavar="ROWS",
+                   help="rows per Parquet row group of --out (default 65536)")  # fmt: skip
+    p.add_argument("--follow", action="store_true", help="tail a growing CSV file (stop with Ctrl-C)")
+    p.add_argument("--idle-timeout", type=float, default=None, metavar="S",
+                   help="with --follow: stop after S seconds without new lines")  # fmt: skip
+    p.add_argument("--columns", default=None, metavar="SPEC",
+                   help="column mapping 'canonical=source,...' (units as source[mm]) or a TOML schema file")  # fmt: skip
+    p.add_argument("--units", default=None, metavar="SPEC", help="units 'position_m=mm,delta_p_pa=psi,...'")
+    p.add_argument("--resample", default=None, metavar="RATE", help="resample irregular logs, e.g. 10khz")
+    p.add_argument("--missing", choices=["error", "predict"], default="error",
+                   help="NaN measurements: reject (default) or mask (needs masking support in the filters)")  # fmt: skip
+    p.add_argument("--filtered", action="store_true", help="causal low-pass of the measurements (filtered R)")
+    p.add_argument("--cutoff", type=float, default=None, metavar="HZ", help="low-pass cut-off (default 55 Hz)")
+    p.add_argument("--hysteresis", type=float, default=0.1, metavar="H",
+                   help="probability margin before the decision changes (default 0.1)")  # fmt: skip
+    p.add_argument("--non-interacting", action="store_true", help="independent filters instead of the IMM")
+    p.add_argument("--json", action="store_true", help="events as JSON lines, then a JSON summary line")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
+    add_params_option(p)
+    p.set_defaults(func=run)
+
+
+def _units(spec: str | None) -> dict[str, str] | None:
+    if not spec:
+        return None
+    out: dict[str, str] = {}
+    for item in spec.split(","):
+        if "=" not in item:
+            raise EhafddError(f"--units: expected CANONICAL=UNIT, got '{item.strip()}'")
+        k, v = (s.strip() for s in item.split("=", 1))
+        out[k] = v
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute the command."""
+    from ..io import iter_csv_follow, iter_log_chunks
+    from ..io.stream import ChangeEvent, ConditionMonitor, run_monitor
+
+    if args.chunk < 1:
+        raise EhafddError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.row_group < 1:
+        raise EhafddError(f"--row-group must be >= 1, got {args.row_group}")
+    if args.follow and args.source == "-":
+        raise EhafddError("--follow needs a file, not stdin (stdin is already followed)")
+    params = get_params(args)
+    if args.check:
+        return _check(args, params)
+    if args.strategy is None:
+        raise EhafddError("--strategy is required (imm-ekf, imm-svsf-fbl or imm-svsf-vbl) unless --check")
+    monitor = ConditionMonitor(
+        args.strategy,
+        params=params,
+        filtered=args.filtered,
+        cutoff_hz=args.cutoff,
+        hysteresis=args.hysteresis,
+        decimate=args.decimate,
+        interacting=not args.non_interacting,
+    )
+    common = dict(columns=args.columns, units=_units(args.units), resample=args.resample, missing=args.missing,
+                  params=params)  # fmt: skip
+    if args.follow:
+        chunks = iter_csv_follow(args.source, args.chunk, idle_timeout_s=args.idle_timeout, **common)
+    else:
+        src = sys.stdin if args.source == "-" else args.source
+        chunks = iter_log_chunks(src, args.chunk, min_samples=0, **common)
+    names = {c.number: c.short for c in params.conditions}
+
+    def on_event(ev: ChangeEvent) -> None:
+        if args.json:
+            sys.stdout.write(json.dumps(ev.to_dict()) + "\n")
+        else:
+            frm = "-" if ev.from_condition is None else f"{ev.from_condition} ({names[ev.from_condition]})"
+            sys.stdout.write(
+                f"t={ev.t:.4f} s  {frm} -> {ev.to_condition} ({names[ev.to_condition]})  p={ev.probability:.3f}\n"
+            )
+        sys.stdout.flush()
+
+    from tqdm import tqdm
+
+    bar = tqdm(unit="sample", unit_scale=True, desc=args.strategy, file=sys.stderr, leave=False,
+               disable=args.quiet or not sys.stderr.isatty())  # fmt: skip
+    old = None
+    if args.follow:  # SIGTERM ends a follow run like Ctrl-C: the output is finalised
+        old = signal.signal(signal.SIGTERM, _raise_interrupt)
+    t0 = time.perf_counter()
+    try:
+        summary = run_monitor(chunks, monitor, out=args.out, on_event=on_event, on_chunk=bar.update,
+                              finalize_on_interrupt=args.follow, row_group_rows=args.row_group)  # fmt: skip
+    finally:
+        bar.close()
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+    wall = time.perf_counter() - t0
+    if args.json:
+        sys.stdout.write(json.dumps({"summary": {**summary.to_dict(), "wall_s": wall}}) + "\n")
+    elif not args.quiet:
+        rt = summary.duration_s / wall if wall > 0 else float("inf")
+        sys.stderr.write(
+            f"{summary.samples} samples ({summary.duration_s:.3f} s of data) in {wall:.2f} s ({rt:.1f}x real time); "
+            f"{summary.events} change(s); final condition {summary.final_condition}"
+            + (f"; wrote {args.out} ({summary.output_rows} rows)" if args.out else "")
+            + "\n"
+        )
+    return 0
+
+
+def _check(args: argparse.Namespace, params: Any) -> int:
+    """Validate the whole log (batch rules) and print a summary."""
+    import numpy as np
+
+    from ..io import read_log
+    from ._common import print_json
+
+    src = sys.stdin if args.source == "-" else args.source
+    df = read_log(src, columns=args.columns, units=_units(args.units), resample=args.resample,
+                  missing=args.missing, params=params)  # fmt: skip
+    t = df["t"].to_numpy()
+    info = {
+        "source": df.attrs.get("source"),
+        "format": df.attrs.get("format"),
+        "samples": len(df),
+        "t_start_s": float(t[0]),
+        "t_end_s": float(t[-1]),
+        "sample_rate_hz": float(1.0 / np.median(np.diff(t))) if len(t) > 1 else None,
+        "columns": df.attrs.get("columns", {}),
+        "missing": df.attrs.get("missing", {}),
+        "resampled_hz": df.attrs.get("resampled_hz"),
+        "conditions": sorted(int(c) for c in np.unique(df["condition"])) if "condition" in df else None,
+    }
+    if args.json:
+        print_json(info)
+    else:
+        for k, v in info.items():
+            print(f"{k:15s} {v}")
+    return 0
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
