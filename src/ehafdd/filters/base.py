@@ -1,0 +1,134 @@
+"""Common pieces of the mode filters: state containers and the eq. (6-4) mode model.
+
+Every mode filter is a small immutable object with pure methods
+
+* ``initial_state(x0, P0) -> FilterState``
+* ``predict(state, u) -> (x_pred, P_pred)``          (a priori step, eqs. 2-26/2-28, 3-3/3-6)
+* ``update(state, x_pred, P_pred, z) -> (FilterState, StepInfo)``   (a posteriori step)
+* ``step(state, u, z)`` = predict then update.
+
+Time convention: ``u`` is the input of the previous sample (x_{k|k-1} = f(x_{k-1|k-1},
+u_{k-1})) and ``z`` the measurement of the current one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..model import ModelConfig, jacobian_components, step_components
+from ..params import ActuatorParams, Condition
+
+__all__ = ["FilterState", "StepInfo", "EHAModeModel", "gaussian_log_likelihood"]
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+_DEFAULT_CONFIG = ModelConfig()
+
+
+@dataclass(frozen=True)
+class FilterState:
+    """A posteriori state of one mode filter.
+
+    Attributes
+    ----------
+    x : ndarray, shape (n,)
+        x_{k|k}.
+    P : ndarray, shape (n, n)
+        P_{k|k}.
+    e_post : ndarray, shape (m,)
+        A posteriori measurement error E_{z,k|k} = z_k - H x_{k|k} (eq. 3-16); used by
+        the SVSF memory term, zeros before the first update.
+    """
+
+    x: NDArray[np.float64]
+    P: NDArray[np.float64]
+    e_post: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """Diagnostics of one update.
+
+    Attributes
+    ----------
+    x_pred, P_pred : ndarray
+        A priori state and covariance.
+    innovation : ndarray, shape (m,)
+        E_{z,k|k-1} = z_k - H x_{k|k-1} (eq. 3-5).
+    S : ndarray, shape (m, m)
+        H P_pred H^T + R (eq. 3-6).
+    gain : ndarray, shape (n, m)
+        The gain actually used.
+    log_likelihood : float
+        log N(E; 0, S) (eq. 2-49 corrected, errata A6).
+    nis : float
+        E^T S^-1 E.
+    """
+
+    x_pred: NDArray[np.float64]
+    P_pred: NDArray[np.float64]
+    innovation: NDArray[np.float64]
+    S: NDArray[np.float64]
+    gain: NDArray[np.float64]
+    log_likelihood: float
+    nis: float
+
+
+def gaussian_log_likelihood(maha: float, logdet: float, m: int) -> float:
+    r"""log N(e; 0, S) from e^T S^-1 e and log det S (eq. 2-49 corrected, errata A6).
+
+    .. math:: \log\Lambda = -\tfrac12\left(e^T S^{-1} e + \log\det S + m\log 2\pi\right)
+    """
+    return -0.5 * (maha + logdet + m * _LOG_2PI)
+
+
+@dataclass(frozen=True)
+class EHAModeModel:
+    """The filter model of one condition: f and its Jacobian (eqs. 6-4, 6-5).
+
+    Parameters
+    ----------
+    coefficients : array_like, shape (5,)
+        ``[a1, a2, a3, Lt, QL0]`` of the mode.
+    actuator : ActuatorParams
+    config : ModelConfig
+        Discretisation (default ``implicit``, see :mod:`ehafdd.model`).
+    """
+
+    coefficients: NDArray[np.float64]
+    actuator: ActuatorParams
+    config: ModelConfig = _DEFAULT_CONFIG
+
+    @classmethod
+    def of(
+        cls, condition: Condition | ArrayLike, actuator: ActuatorParams, config: ModelConfig = _DEFAULT_CONFIG
+    ) -> EHAModeModel:
+        """Build from a :class:`~ehafdd.params.Condition` or coefficient vector."""
+        c = condition.coefficients() if isinstance(condition, Condition) else np.asarray(condition, dtype=float)
+        return cls(coefficients=np.array(c, dtype=float), actuator=actuator, config=config)
+
+    def _args(self) -> tuple:
+        a = self.actuator
+        c = self.coefficients
+        return (
+            float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4]),
+            a.pump_displacement, a.piston_area, a.mass, a.chamber_volume, a.bulk_modulus, a.sample_time,
+            self.config.code, int(self.config.n_substeps),
+        )  # fmt: skip
+
+    def f(self, x: NDArray, u: float) -> NDArray[np.float64]:
+        """x_{k+1} = f(x_k, u_k), eq. (6-4)."""
+        return np.array(step_components(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(u), *self._args()))
+
+    def F(self, x: NDArray, u: float) -> NDArray[np.float64]:
+        """Jacobian df/dx at (x_k, u_k) (eq. 2-27; derived from f, errata A11)."""
+        j = jacobian_components(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(u), *self._args())
+        F = np.zeros((4, 4))
+        F[0, :3] = j[0:3]
+        F[1, :3] = j[3:6]
+        F[2, :3] = j[6:9]
+        F[3, 1] = j[9]
+        F[3, 2] = j[10]
+        return F

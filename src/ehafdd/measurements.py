@@ -1,0 +1,314 @@
+r"""Filter measurements from a run: z for the EKF (eq. 6-6) and the SVSF (eq. 6-7).
+
+A *run* is a table with the columns written by ``ehafdd simulate``:
+``t`` [s], ``omega_cmd`` [rad/s], ``position_m`` [m] and ``delta_p_pa`` [Pa].
+
+* EKF: :math:`z = [x_1, \Delta P]` (eq. 6-6).
+* SVSF: :math:`z = [x_1, \dot x_1, \ddot x_1, \Delta P]` (eq. 6-7, H = I4); velocity and
+  acceleration come from differentiating the measured position
+  (:func:`ehafdd.signals.differentiate`).
+
+Unfiltered and filtered measurements
+------------------------------------
+``filtered=False`` uses the raw position and pressure and the velocity differentiated
+from the raw position.  As in the thesis (Section 6.1: the same R_acc = 7.0039e-4 for
+both cases, and "the unfiltered acceleration ... had peak amplitude of 200 m/s^2" is
+unusable) the SVSF acceleration channel is *always* the acceleration of the filtered
+position.  ``filtered=True`` low-passes position and pressure with the zero-phase
+12th-order Butterworth of Section 5.3.3 (:func:`ehafdd.signals.butter_lowpass`) and
+differentiates the filtered position.
+
+Cut-off: default :data:`DEFAULT_CUTOFF_HZ` = 55 Hz = 1.1 x 50 Hz (the thesis rule
+"10 % above the input frequency content", with 50 Hz taken above the highest closed-loop
+bandwidth of Table 5-8, 40 Hz, so that no dynamics the filters model are removed).  It
+is an argument everywhere.
+
+Streaming
+---------
+:class:`CausalMeasurements` builds the same channels chunk by chunk with causal
+operators only: backward differences (:func:`ehafdd.signals.differentiate` with
+``scheme='backward'``) and a causal ``sosfilt`` whose internal state ``zi`` is carried
+between chunks, so processing a run in chunks of any size gives exactly the output of
+one call on the whole run.  The causal Butterworth delays the filtered channels by its
+group delay (about 10 ms at 55 Hz for order 12), which the zero-phase batch filter
+does not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+from scipy import signal as _sig
+
+from .errors import DataError, SignalError
+from .signals import butter_lowpass, butter_sos, differentiate
+
+__all__ = [
+    "DEFAULT_CUTOFF_HZ",
+    "REQUIRED_COLUMNS",
+    "Measurements",
+    "build_measurements",
+    "measurements_from_run",
+    "CausalMeasurements",
+    "check_run",
+]
+
+#: Default low-pass cut-off [Hz]: 1.1 x 50 Hz (above the 40 Hz highest bandwidth of Table 5-8).
+DEFAULT_CUTOFF_HZ = 55.0
+#: Columns a run must have.
+REQUIRED_COLUMNS = ("t", "omega_cmd", "position_m", "delta_p_pa")
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """Inputs and measurements for the mode filters, time-first.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+        Sample times [s].
+    omega : ndarray, shape (T,)
+        Pump speed command [rad/s] (the model input u_k of eq. 6-5).
+    z_ekf : ndarray, shape (T, 2)
+        [position m, dP Pa] (eq. 6-6).
+    z_svsf : ndarray, shape (T, 4)
+        [position m, velocity m/s, acceleration m/s^2, dP Pa] (eq. 6-7).
+    filtered : bool
+    cutoff_hz : float
+    """
+
+    t: NDArray[np.float64]
+    omega: NDArray[np.float64]
+    z_ekf: NDArray[np.float64]
+    z_svsf: NDArray[np.float64]
+    filtered: bool
+    cutoff_hz: float
+
+    def z(self, kind: str) -> NDArray[np.float64]:
+        """Measurements for ``kind`` = ``'ekf'`` or ``'svsf'``."""
+        if kind == "ekf":
+            return self.z_ekf
+        if kind == "svsf":
+            return self.z_svsf
+        raise ValueError(f"kind must be 'ekf' or 'svsf', got {kind!r}")
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Table with columns t, omega, position, velocity, acceleration, delta_p."""
+        return pd.DataFrame(
+            {
+                "t": self.t,
+                "omega": self.omega,
+                "position_m": self.z_svsf[:, 0],
+                "velocity_m_s": self.z_svsf[:, 1],
+                "acceleration_m_s2": self.z_svsf[:, 2],
+                "delta_p_pa": self.z_svsf[:, 3],
+            }
+        )
+
+
+def check_run(run: pd.DataFrame, sample_time: float | None = None) -> tuple[NDArray, ...]:
+    """Validate a run table and return (t, omega, position, dP) as float arrays.
+
+    Raises
+    ------
+    DataError
+        Missing column, non-finite value (naming the first bad row), non-increasing or
+        irregular time, or a sample period different from ``sample_time``.
+    """
+    if not isinstance(run, pd.DataFrame):
+        raise DataError(f"run must be a pandas DataFrame, got {type(run).__name__}")
+    missing = [c for c in REQUIRED_COLUMNS if c not in run.columns]
+    if missing:
+        raise DataError(f"run is missing column(s) {', '.join(missing)} (need {', '.join(REQUIRED_COLUMNS)})")
+    out = []
+    for c in REQUIRED_COLUMNS:
+        try:
+            a = run[c].to_numpy(dtype=float)
+        except (TypeError, ValueError):
+            raise DataError(f"column {c!r} is not numeric") from None
+        bad = ~np.isfinite(a)
+        if bad.any():
+            raise DataError(f"column {c!r} has NaN or inf (first at row {int(np.argmax(bad))})")
+        out.append(a)
+    t = out[0]
+    if t.shape[0] < 3:
+        raise DataError(f"run has {t.shape[0]} samples; need at least 3")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        raise DataError(f"column 't' is not strictly increasing (first at row {int(np.argmax(dt <= 0)) + 1})")
+    step = float(np.median(dt))
+    irregular = np.abs(dt - step) > 1e-3 * step
+    if irregular.any():
+        raise DataError(f"column 't' is irregularly sampled (first at row {int(np.argmax(irregular)) + 1})")
+    if sample_time is not None and abs(step - sample_time) > 1e-6 * sample_time + 1e-12:
+        raise DataError(
+            f"column 't': sample period {step:.6g} s differs from the model sample time {sample_time:.6g} s"
+        )
+    return tuple(out)
+
+
+def build_measurements(
+    t: ArrayLike,
+    omega: ArrayLike,
+    position: ArrayLike,
+    delta_p: ArrayLike,
+    filtered: bool = False,
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    order: int = 12,
+) -> Measurements:
+    """Batch (zero-phase) measurements of eqs. (6-6)/(6-7).
+
+    Parameters
+    ----------
+    t, omega, position, delta_p : array_like, shape (T,)
+        Uniformly sampled time [s], pump speed [rad/s], position [m], dP [Pa].
+    filtered : bool
+        Low-pass position and pressure (zero-phase Butterworth) before use.
+    cutoff_hz : float
+        Butterworth cut-off [Hz].
+    order : int
+        Butterworth order (12 in the thesis).
+
+    Returns
+    -------
+    Measurements
+
+    Raises
+    ------
+    SignalError
+        If the run is too short for the zero-phase filter.
+    """
+    t = np.asarray(t, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    x = np.asarray(position, dtype=float)
+    dp = np.asarray(delta_p, dtype=float)
+    dt = float(np.median(np.diff(t)))
+    fs = 1.0 / dt
+    x_f = butter_lowpass(x, cutoff_hz, fs, order)
+    v_f = differentiate(x_f, dt)
+    a_f = differentiate(v_f, dt)
+    if filtered:
+        xp, v, p = x_f, v_f, butter_lowpass(dp, cutoff_hz, fs, order)
+    else:
+        xp, v, p = x, differentiate(x, dt), dp
+    z_svsf = np.column_stack([xp, v, a_f, p])
+    return Measurements(
+        t=t,
+        omega=om,
+        z_ekf=np.column_stack([xp, p]),
+        z_svsf=z_svsf,
+        filtered=bool(filtered),
+        cutoff_hz=float(cutoff_hz),
+    )
+
+
+def measurements_from_run(
+    run: pd.DataFrame,
+    filtered: bool = False,
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    sample_time: float | None = None,
+) -> Measurements:
+    """:func:`build_measurements` on a run table (columns :data:`REQUIRED_COLUMNS`).
+
+    Raises
+    ------
+    DataError
+        See :func:`check_run`.
+    """
+    t, om, x, dp = check_run(run, sample_time)
+    try:
+        return build_measurements(t, om, x, dp, filtered=filtered, cutoff_hz=cutoff_hz)
+    except SignalError as exc:
+        raise DataError(f"run: {exc}") from None
+
+
+class CausalMeasurements:
+    """Streaming measurements: causal low-pass and backward differences, state carried.
+
+    Parameters
+    ----------
+    sample_time : float
+        Sample period [s].
+    filtered : bool
+        Use the filtered position/pressure (as :func:`build_measurements`).
+    cutoff_hz : float
+    order : int
+
+    Notes
+    -----
+    The filter states start at the steady state of the first sample
+    (``sosfilt_zi`` scaled by it), and the backward differences of the first sample
+    are zero, so a run that starts at rest gives no start-up transient.
+
+    Examples
+    --------
+    >>> cm = CausalMeasurements(1e-4)
+    >>> x = np.linspace(0, 1e-3, 100)
+    >>> a = cm.process(np.zeros(100), x, np.zeros(100))
+    >>> a.z_ekf.shape, a.z_svsf.shape
+    ((100, 2), (100, 4))
+    """
+
+    def __init__(
+        self, sample_time: float, filtered: bool = False, cutoff_hz: float = DEFAULT_CUTOFF_HZ, order: int = 12
+    ):
+        if not sample_time > 0:
+            raise SignalError(f"sample_time must be > 0, got {sample_time}")
+        self.sample_time = float(sample_time)
+        self.filtered = bool(filtered)
+        self.cutoff_hz = float(cutoff_hz)
+        self._sos = butter_sos(cutoff_hz, 1.0 / sample_time, order)
+        self._zi: NDArray | None = None  # (n_sections, 2, 2): position, dP
+        self._last: NDArray | None = None  # last [x_raw, x_f, v_raw, v_f]
+        self.n_samples = 0
+
+    def process(
+        self, omega: ArrayLike, position: ArrayLike, delta_p: ArrayLike, t: ArrayLike | None = None
+    ) -> Measurements:
+        """Measurements of the next chunk (shape (n,) inputs)."""
+        om = np.asarray(omega, dtype=float)
+        x = np.asarray(position, dtype=float)
+        dp = np.asarray(delta_p, dtype=float)
+        n = x.shape[0]
+        if om.shape != (n,) or dp.shape != (n,):
+            raise SignalError(
+                f"omega, position and delta_p must have the same length, got {om.shape}, {x.shape}, {dp.shape}"
+            )
+        tt = (self.n_samples + np.arange(n)) * self.sample_time if t is None else np.asarray(t, dtype=float)
+        if n == 0:
+            e = np.empty((0, 2))
+            return Measurements(tt, om, e, np.empty((0, 4)), self.filtered, self.cutoff_hz)
+        if self._zi is None:
+            zi0 = _sig.sosfilt_zi(self._sos)
+            self._zi = np.stack([zi0 * x[0], zi0 * dp[0]], axis=1)  # (sections, 2 channels, 2)
+            self._last = np.array([x[0], x[0], 0.0, 0.0])
+        xin = np.column_stack([x, dp])
+        y, zi = _sig.sosfilt(self._sos, xin, axis=0, zi=self._zi.transpose(0, 2, 1))
+        self._zi = zi.transpose(0, 2, 1)
+        x_f, dp_f = y[:, 0], y[:, 1]
+        last = self._last
+        assert last is not None
+        h = self.sample_time
+        xr_prev = np.concatenate([[last[0]], x[:-1]])
+        xf_prev = np.concatenate([[last[1]], x_f[:-1]])
+        v_raw = (x - xr_prev) / h
+        v_f = (x_f - xf_prev) / h
+        vf_prev = np.concatenate([[last[3]], v_f[:-1]])
+        a_f = (v_f - vf_prev) / h
+        self._last = np.array([x[-1], x_f[-1], v_raw[-1], v_f[-1]])
+        self.n_samples += n
+        if self.filtered:
+            xp, v, p = x_f, v_f, dp_f
+        else:
+            xp, v, p = x, v_raw, dp
+        return Measurements(
+            t=tt,
+            omega=om,
+            z_ekf=np.column_stack([xp, p]),
+            z_svsf=np.column_stack([xp, v, a_f, p]),
+            filtered=self.filtered,
+            cutoff_hz=self.cutoff_hz,
+        )
