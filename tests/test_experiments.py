@@ -67,7 +67,7 @@ def test_config_validation() -> None:
 def _scored(labels: np.ndarray, P: np.ndarray, dt: float = 0.01) -> ex._Scored:
     T = labels.size
     x = np.zeros((T, 4))
-    return ex._Scored(P, P, x, x + 1.0, labels, np.arange(T) * dt, x, None, 0, 0.5)
+    return ex._Scored(P, P, x, x + 1.0, labels, np.arange(T) * dt, x, 0.5)
 
 
 def test_test2_scoring_combines_single_condition_runs() -> None:

@@ -93,9 +93,15 @@ def _synthetic_result() -> ReproductionResult:
     return ReproductionResult(summary=summary, traces=(tr1, tr3))
 
 
-def test_write_outputs_tables_and_values(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def written(tmp_path_factory: pytest.TempPathFactory) -> tuple[ReproductionResult, Path, list[Path]]:
     res = _synthetic_result()
-    files = report.write_outputs(res, tmp_path)
+    out = tmp_path_factory.mktemp("report")
+    return res, out, report.write_outputs(res, out)
+
+
+def test_write_outputs_tables_and_values(written: tuple[ReproductionResult, Path, list[Path]]) -> None:
+    res, tmp_path, files = written
     names = {p.name for p in files}
     assert {"summary.json", "report.html", "tables.md", "rmse.csv", "overview.csv"} <= names
     assert "test1_unfiltered_imm-ekf_confusion.png" in names and "test1_unfiltered_imm-ekf_modes.png" in names
@@ -126,9 +132,11 @@ def test_jsonable_turns_nan_into_null() -> None:
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")
-def test_report_renders_in_headless_chromium(tmp_path: Path) -> None:
-    report.write_outputs(_synthetic_result(), tmp_path / "out")
-    page = (tmp_path / "out" / "report.html").resolve()
+def test_report_renders_in_headless_chromium(
+    written: tuple[ReproductionResult, Path, list[Path]], tmp_path: Path
+) -> None:
+    _, out, _ = written
+    page = (out / "report.html").resolve()
     cmd = [
         str(CHROMIUM),
         "--headless",
@@ -149,7 +157,7 @@ def test_report_renders_in_headless_chromium(tmp_path: Path) -> None:
     n_tables = len(re.findall(r"<table", dom))
     n_imgs = len(re.findall(r"<img [^>]*src=\"data:image/png;base64,", dom))
     assert n_tables >= 6
-    assert n_imgs == len(list((tmp_path / "out" / "plots").glob("*.png")))
+    assert n_imgs == len(list((out / "plots").glob("*.png")))
     assert "Table 6-6" in dom
     shot = tmp_path / "shot.png"
     subprocess.run(

@@ -56,7 +56,7 @@ where an entry holds ``confusion`` (9x9, MC mean), ``confusion_std``,
 ``accuracy`` (+ ``_std``), ``accuracy_hysteresis``, ``rmse`` / ``rmse_std`` /
 ``rmse_true`` ({state: value}), ``detection_delay_s`` and ``isolation_delay_s`` (per
 change, MC mean), ``switches``, ``false_alarm_rate``, ``dx`` (DX-benchmark metrics),
-``nis`` (when the IMM reports innovations), ``runtime_s`` and ``thesis`` (the thesis
+``runtime_s`` and ``thesis`` (the thesis
 table name, confusion matrix, diagonal, mean and RMSE where printed).  A Test-3 entry
 holds ``mode_probability_mean_by_segment`` (13x9), ``leak_volts``,
 ``segment_edges_s``, ``peak_leak_volts`` and ``thesis.peak_leak_volts``.
@@ -330,8 +330,6 @@ class _Scored:
     labels: NDArray[np.int64]
     t: NDArray[np.float64]
     truth: NDArray[np.float64] | None
-    nis: NDArray[np.float64] | None
-    nis_dof: int
     runtime_s: float
 
 
@@ -343,7 +341,6 @@ def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: boo
     res = diagnose(run, strategy, params=params, filtered=filtered, fast=cfg.fast)
     dt = time.perf_counter() - t0
     meas = measurements_from_run(run, filtered=filtered)
-    nis_v, dof = _nis_of(res)
     return _Scored(
         probabilities=np.asarray(res.mode_probabilities, dtype=float),
         smoothed=np.asarray(res.smoothed_probabilities, dtype=float),
@@ -352,28 +349,8 @@ def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: boo
         labels=_labels_of(run),
         t=run["t"].to_numpy(dtype=float),
         truth=_truth_of(run),
-        nis=nis_v,
-        nis_dof=dof,
         runtime_s=dt,
     )
-
-
-def _nis_of(res: Any) -> tuple[NDArray[np.float64] | None, int]:
-    """NIS of the combined filter if the diagnosis result carries it (else None)."""
-    for name in ("nis", "normalized_innovation_squared"):
-        v = getattr(res, name, None)
-        if v is not None:
-            v = np.asarray(v, dtype=float)
-            if v.ndim == 2:  # per mode: take the mode-probability-weighted mean
-                v = np.sum(v * np.asarray(res.mode_probabilities), axis=1)
-            z = getattr(res, "innovations", None)
-            dof = (
-                int(np.asarray(z).shape[-1])
-                if z is not None
-                else (2 if "ekf" in str(getattr(res, "strategy", "")) else 4)
-            )
-            return v, dof
-    return None, 0
 
 
 def _trace(s: _Scored, test: str, meas: str, strat: str, label: str, step: int) -> Trace:
@@ -447,9 +424,6 @@ def _score_runs(runs: Sequence[_Scored], cfg: ReproduceConfig, include_start: bo
         "runtime_s": float(sum(r.runtime_s for r in runs)),
         "mean_correct_probability": mt.mean_correct_probability(cm),
     }
-    if all(r.nis is not None for r in runs):
-        v = np.concatenate([r.nis for r in runs])  # type: ignore[misc]
-        out["nis"] = mt.consistency(v, runs[0].nis_dof).to_dict()
     return out
 
 
@@ -514,13 +488,6 @@ def _aggregate(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["dx"] = {k: float(mt.monte_carlo([p["dx"].get(k, np.nan) for p in per_seed]).mean) for k in dxk}
     if first["dx"]:
         out["dx"]["detection_delays_s"] = mt.monte_carlo([p["dx"]["detection_delays_s"] for p in per_seed]).mean
-    if all("nis" in p for p in per_seed):
-        out["nis"] = {
-            "mean": float(np.mean([p["nis"]["mean"] for p in per_seed])),
-            "dof": first["nis"]["dof"],
-            "fraction_inside_95": float(np.mean([p["nis"]["fraction_inside_95"] for p in per_seed])),
-            "interval_95": first["nis"]["interval_95"],
-        }
     out["seeds"] = len(per_seed)
     return out
 

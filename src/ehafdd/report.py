@@ -336,7 +336,6 @@ def _write_tables(summary: dict[str, Any], out: Path) -> tuple[list[Path], str]:
                 _f(dx.get("false_alarm_rate")),
                 _f(dx.get("isolation_accuracy")),
                 _f(dx.get("mean_detection_delay_s")),
-                _f(e.get("nis", {}).get("mean")),
             )
         )
     bt_header = [
@@ -352,7 +351,6 @@ def _write_tables(summary: dict[str, Any], out: Path) -> tuple[list[Path], str]:
         "dx_false_alarm_rate",
         "dx_isolation_accuracy",
         "dx_mean_detection_delay_s",
-        "nis_mean",
     ]
     if bt_rows:
         p = tdir / "beyond_thesis.csv"
@@ -498,6 +496,12 @@ def _plot_states(traces: Sequence[Trace], window: tuple[float, float] | None) ->
                 color=_STRAT_COLORS[tr.strategy],
                 label=STRATEGY_LABELS[tr.strategy],
             )
+        vals = np.concatenate([tr0.measured[sel, i]] + [tr.state[sel, i] for tr in traces])
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            lo, hi = np.percentile(vals, [0.5, 99.5])
+            pad = 0.1 * (hi - lo) if hi > lo else 1.0
+            ax.set_ylim(lo - pad, hi + pad)  # truth spikes (acceleration at reversals) would hide the rest
         ax.set_ylabel(names[i], fontsize=8)
         ax.tick_params(labelsize=7)
         if i == 0:
@@ -595,7 +599,9 @@ def _make_plots(summary: dict[str, Any], traces_in: Sequence[Trace], out: Path) 
                     (tr,) = [x for x in tr_tm if x.strategy == s][:1]
                     add(test, f"{test}_{meas}_{s}_modes.png", _plot_modes(tr))
                 per = [[x for x in tr_tm if x.strategy == s][0] for s in strategies]
-                add(test, f"{test}_{meas}_states_zoom.png", _plot_states(per, (0.8, 1.6)))
+                ts = _f(summary.get("meta", {}).get("time_scale", 1.0))
+                ts = ts if math.isfinite(ts) and ts > 0 else 1.0
+                add(test, f"{test}_{meas}_states_zoom.png", _plot_states(per, (0.8 * ts, 1.6 * ts)))
                 add(test, f"{test}_{meas}_states.png", _plot_states(per, None))
             elif test == "test2":
                 for s in strategies:
@@ -755,7 +761,6 @@ def _beyond_html(summary: dict[str, Any], test: str) -> str:
         if t != test or "confusion" not in e:
             continue
         dx = e.get("dx", {})
-        nis_e = e.get("nis", {})
         rows.append(
             [
                 _td(meas, "l"),
@@ -769,7 +774,6 @@ def _beyond_html(summary: dict[str, Any], test: str) -> str:
                 _td(_pct(dx.get("false_alarm_rate"))),
                 _td(_pct(dx.get("isolation_accuracy"))),
                 _td(_sci(dx.get("mean_detection_delay_s"))),
-                _td(_sci(nis_e.get("mean")) + (f" <small>(dof {nis_e.get('dof')})</small>" if nis_e else "")),
             ]
         )
     if not rows:
@@ -787,7 +791,6 @@ def _beyond_html(summary: dict[str, Any], test: str) -> str:
             "DX false alarm (%)",
             "DX isolation acc. (%)",
             "DX detection delay (s)",
-            "NIS mean",
         ],
         rows,
     )
@@ -914,7 +917,7 @@ def render_html(summary: dict[str, Any], plots: dict[str, list[tuple[str, bytes]
                 parts.append(f"<h3>{meas} measurements: RMSE per state</h3>" + rm)
         bt = _beyond_html(summary, test)
         if bt:
-            parts.append("<h3>Beyond the thesis: decisions, delays, DX-benchmark metrics, NIS</h3>" + bt)
+            parts.append("<h3>Beyond the thesis: decisions, delays, DX-benchmark metrics</h3>" + bt)
             parts.append(_delays_html(summary, test))
         for t2, meas, strat, e in _entries(summary):
             if t2 == test and "confusion" in e:

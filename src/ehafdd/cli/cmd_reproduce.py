@@ -32,7 +32,13 @@ def register(sub: Any) -> None:
     )
     p.add_argument("test", choices=["test1", "test2", "test3", "all"], help="which test (all = Tests 1-3)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
-    p.add_argument("--seeds", type=int, default=1, metavar="N", help="Monte Carlo runs, seeds 0..N-1 (default 1)")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Monte Carlo runs, seeds S..S+N-1 (default 3; 1 with --quick)",
+    )
     p.add_argument("--seed0", type=int, default=0, metavar="S", help="first seed (default 0)")
     p.add_argument("--quick", action="store_true", help="short version for CI (segments x 0.25, under a minute)")
     p.add_argument(
@@ -65,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         raise EhafddError(f"--out {out}: exists and is not a folder")
     cfg = ReproduceConfig(
         tests=tests,
-        seeds=args.seeds,
+        seeds=args.seeds if args.seeds is not None else (1 if args.quick else 3),
         seed0=args.seed0,
         quick=args.quick,
         use_thesis_r=args.use_thesis_r,
