@@ -1,0 +1,151 @@
+"""``ehafdd diagnose``: per-sample mode probabilities of one FDD strategy on a logged run."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import DataError, EhafddError
+from ._common import add_command, add_params_option, get_params, print_json
+
+EXAMPLES = """\
+  ehafdd diagnose run.parquet --strategy imm-svsf-vbl --out probs.parquet --json
+  ehafdd diagnose run.csv --strategy imm-ekf --filtered --out probs.parquet
+  ehafdd diagnose run.parquet --strategy imm-ekf --non-interacting --json --out probs.csv
+"""
+
+
+def register(sub: Any) -> None:
+    """Add the sub-command to ``sub``."""
+    p = add_command(
+        sub,
+        "diagnose",
+        "mode probabilities of an IMM strategy on a logged run",
+        EXAMPLES,
+        description="Run IMM-EKF, IMM-SVSF-FBL or IMM-SVSF-VBL on a run (Parquet or CSV with columns t, omega_cmd, "
+        "position_m, delta_p_pa; optional condition) and write per-sample mode probabilities (raw and 200-sample "
+        "moving average) and combined state estimates to --out (written to a temporary file, then renamed). "
+        "--json prints a summary; with a 'condition' column it includes the confusion matrix of mean mode "
+        "probabilities (rows = model, columns = true condition, null for absent conditions) and the accuracy of "
+        "the smoothed argmax.",
+    )
+    p.add_argument("run", metavar="RUN", help="run file (.parquet or .csv)")
+    p.add_argument("--strategy", required=True, choices=["imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"])
+    p.add_argument("--filtered", action="store_true", help="zero-phase low-pass of the measurements (filtered R)")
+    p.add_argument("--cutoff", type=float, default=None, metavar="HZ", help="low-pass cut-off (default 55 Hz)")
+    p.add_argument("--non-interacting", action="store_true",
+                   help="independent mode filters (Markov prior on probabilities only) instead of IMM mixing")  # fmt: skip
+    p.add_argument("--saturation", choices=["element", "all"], default="element",
+                   help="VBL boundary-layer saturation rule (default element)")  # fmt: skip
+    p.add_argument("--psi-shape", choices=["matrix", "gain"], default="matrix",
+                   help="VBL width: diagonal of the psi matrix (default) or from diag(P S^-1)")  # fmt: skip
+    p.add_argument("--reference", action="store_true", help="use the NumPy reference instead of the numba kernels")
+    p.add_argument("--out", metavar="FILE", required=True, help="output table (.parquet or .csv)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_params_option(p)
+    p.set_defaults(func=run)
+
+
+def _read_run(path: str) -> pd.DataFrame:
+    """Read a run table with pandas (Parquet or CSV)."""
+    p = Path(path)
+    if not p.exists():
+        raise DataError(f"{path}: no such file")
+    suffix = p.suffix.lower()
+    try:
+        if suffix in (".parquet", ".pq"):
+            df = pd.read_parquet(p)
+        elif suffix in (".csv", ".txt"):
+            df = pd.read_csv(p)
+        else:
+            raise DataError(f"{path}: unknown format '{suffix}' (use .parquet or .csv)")
+    except EhafddError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad input file
+        raise DataError(f"{path}: cannot read ({exc.__class__.__name__}: {exc})") from None
+    if len(df) == 0:
+        raise DataError(f"{path}: empty file")
+    return df
+
+
+def _write_table(df: pd.DataFrame, path: str) -> None:
+    """Write ``df`` to a temporary file beside ``path`` and rename it into place."""
+    target = Path(path)
+    suffix = target.suffix.lower()
+    if suffix not in (".parquet", ".pq", ".csv"):
+        raise EhafddError(f"--out: unknown format '{suffix}' (use .parquet or .csv)")
+    if not target.parent.exists():
+        raise EhafddError(f"--out: directory {str(target.parent)!r} does not exist")
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        if suffix == ".csv":
+            df.to_csv(tmp, index=False)
+        else:
+            df.to_parquet(tmp, index=False)
+        os.replace(tmp, target)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def summary(res: Any) -> dict[str, Any]:
+    """JSON summary of a :class:`~ehafdd.imm.DiagnosisResult`."""
+    out: dict[str, Any] = {
+        "strategy": res.strategy,
+        "filtered": res.filtered,
+        "interacting": res.interacting,
+        "n_samples": res.n_samples,
+        "final_mode": res.final_mode,
+        "mean_probabilities": res.mode_probabilities.mean(axis=0),
+    }
+    if res.condition is not None:
+        conf = res.confusion()
+        out["confusion"] = [[None if not np.isfinite(v) else float(v) for v in row] for row in conf]
+        out["accuracy"] = res.accuracy()
+        out["mean_correct_probability"] = res.mean_correct_probability()
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute the command."""
+    from ..imm import diagnose
+    from ..measurements import DEFAULT_CUTOFF_HZ
+
+    params = get_params(args)
+    df = _read_run(args.run)
+    if "condition" in df.columns:
+        cond = pd.to_numeric(df["condition"], errors="coerce").to_numpy()
+        bad = ~np.isfinite(cond) | (cond != np.round(cond)) | (cond < 1) | (cond > params.n_modes)
+        if bad.any():
+            raise DataError(
+                f"{args.run}: column 'condition' must hold condition numbers 1..{params.n_modes} "
+                f"(first bad at row {int(np.argmax(bad))})"
+            )
+        df = df.assign(condition=cond.astype(np.int64))
+    progress = not args.quiet and sys.stderr.isatty()
+    res = diagnose(
+        df,
+        args.strategy,
+        params=params,
+        filtered=args.filtered,
+        fast=not args.reference,
+        interacting=not args.non_interacting,
+        cutoff_hz=DEFAULT_CUTOFF_HZ if args.cutoff is None else args.cutoff,
+        saturation=args.saturation,
+        psi_shape=args.psi_shape,
+        progress=progress,
+    )
+    _write_table(res.to_pandas(), args.out)
+    if args.json:
+        print_json(summary(res))
+    else:
+        names = res.mode_names[res.mode_numbers.index(res.final_mode)]
+        print(f"{args.strategy}: {res.n_samples} samples, final mode {res.final_mode} ({names}); wrote {args.out}")
+    return 0
