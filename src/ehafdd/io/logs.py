@@ -502,7 +502,7 @@ def _parquet_source(path: Any, name: str, chunk_rows: int) -> _Source:
     import pyarrow.parquet as pq
 
     try:
-        pf = pq.ParquetFile(path)
+        pf = pq.ParquetFile(path, page_checksum_verification=True)
         names = list(pf.schema_arrow.names)
     except FileNotFoundError:
         raise DataError(f"{name}: file not found") from None
@@ -586,6 +586,11 @@ def _load_mat_h5(path: Any, name: str) -> dict[str, NDArray[Any]]:
         raise DataError(
             f"{name}: MATLAB v7.3 (HDF5) file; install h5py to read it or save with -v7 in MATLAB"
         ) from None
+
+    def is_char(obj: Any) -> bool:
+        cls = obj.attrs.get("MATLAB_class", b"")
+        return (cls.decode() if isinstance(cls, bytes) else str(cls)) in ("char", "cell", "function_handle")
+
     try:
         with h5py.File(path, "r") as f:
             data: dict[str, Any] = {}
@@ -593,10 +598,15 @@ def _load_mat_h5(path: Any, name: str) -> dict[str, NDArray[Any]]:
                 if k.startswith("#"):
                     continue
                 if isinstance(obj, h5py.Dataset):
-                    data[k] = np.asarray(obj[()])
+                    if not is_char(obj):
+                        data[k] = np.asarray(obj[()])
                 elif isinstance(obj, h5py.Group):
-                    data[k] = {kk: np.asarray(vv[()]) for kk, vv in obj.items() if isinstance(vv, h5py.Dataset)}
-    except OSError as exc:
+                    data[k] = {
+                        kk: np.asarray(vv[()])
+                        for kk, vv in obj.items()
+                        if isinstance(vv, h5py.Dataset) and not is_char(vv)
+                    }
+    except Exception as exc:  # the HDF5 library raises OSError, RuntimeError, KeyError... on corrupt files
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DataError(f"{name}: not a readable MATLAB v7.3 (HDF5) file (truncated or corrupt): {first}") from None
     return _mat_vectors(data, name)
