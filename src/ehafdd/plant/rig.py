@@ -148,8 +148,8 @@ class RigParams:
     motor_max_speed: float = 3000.0 * RPM
     motor_bandwidth_hz: float = 20.0
     motor_damping: float = 0.7
-    pump_crossport_laminar: float = 1.06e-12
-    pump_crossport_orifice: float = 5.88e-9
+    pump_crossport_laminar: float = 1.581e-12
+    pump_crossport_orifice: float = 4.729e-9
     case_drain: float = 1.0e-12
     accumulator_pressure: float = 40.0 * PSI
     check_valve_conductance: float = 1.0e-8
@@ -157,21 +157,21 @@ class RigParams:
     relief_pressure: float = 500.0 * PSI
     relief_conductance: float = 1.0e-8
     relief_smoothing_pa: float = 2.0e3
-    leak_valve_gain: float = 2.4e-6
-    leak_valve_crack_volts: float = 2.4
-    leak_valve_width_volts: float = 0.08
-    leak_valve_exponent: float = 1.0
-    friction_valve_area: float = 6.9e-6
-    friction_valve_close_volts: float = 2.65
-    friction_valve_exponent: float = 2.0
+    leak_valve_gain: float = 3.508e-7
+    leak_valve_crack_volts: float = 3.277
+    leak_valve_width_volts: float = 0.09864
+    leak_valve_exponent: float = 3.971
+    friction_valve_area: float = 5.049e-6
+    friction_valve_close_volts: float = 2.569
+    friction_valve_exponent: float = 3.419
     friction_valve_min_fraction: float = 0.02
     friction_valve_smoothing: float = 0.02
-    friction_valve_laminar: float = 0.0
+    friction_valve_laminar: float = 4.868e-12
     aux_piston_area: float = 1.52e-3
-    seal_viscous: float = 2144.0
-    seal_coulomb: float = 436.0
-    seal_static: float = 436.0
-    stribeck_velocity: float = 1.0e-3
+    seal_viscous: float = 0.0
+    seal_coulomb: float = 458.1
+    seal_static: float = 458.1
+    stribeck_velocity: float = 2.0e-3
     coulomb_velocity: float = 1.0e-4
 
     def __post_init__(self) -> None:

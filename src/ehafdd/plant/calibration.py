@@ -1,0 +1,511 @@
+"""Calibration of the rig simulator against the thesis steady-state tables.
+
+Targets (thesis text values):
+
+* Table 5-2, normal row: pump/normal leakage line Q = 4.784e-12 dP + 2.413e-6 over the
+  dP range of the friction-valve sweep (0.36 .. 2.1 MPa, Table 4-2)  -> pump leakage
+  (laminar cross-port xi and gap-orifice K_g; case drain fixed).
+* Table 4-1: steady velocity at 94.25 rad/s for 17 leakage-valve voltages -> needle
+  valve area law (a_L, V_c, w, p).
+* Table 5-3 (normal, minor, major friction parabolas over the speeds 15.58 .. 109 rad/s
+  of Figure 5-2) and Table 4-2 up to 2.3 V -> friction-valve area law (A_F0, V_c, p),
+  laminar path and seal friction (c_s, F_c).  Table 4-2 above 2.3 V is reported, not
+  fitted: it disagrees with Table 5-3 (errata B2; docs/calibration.md).
+
+Run ``python -m ehafdd.plant.calibration --fit`` to refit (prints a ``[rig]`` table) and
+``python -m ehafdd.plant.calibration --figures docs/figures`` to regenerate the figures
+and residual tables of docs/calibration.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .rig import RigParams, rig_params_to_toml
+from .steady import rig_steady_state
+
+__all__ = [
+    "TABLE_4_1",
+    "TABLE_4_2",
+    "TABLE_5_2",
+    "TABLE_5_3",
+    "FRICTION_SPEEDS_RAD_S",
+    "table_4_1_residuals",
+    "table_4_2_residuals",
+    "table_5_3_residuals",
+    "leakage_line_fit",
+    "fit_pump_leakage",
+    "fit_leak_valve",
+    "fit_friction_valve",
+]
+
+SPEED_900_RPM = 94.25
+#: Table 4-1: leakage valve [V] -> actuator velocity [m/s] at 94.25 rad/s
+TABLE_4_1 = (
+    (10, 0.0317), (7, 0.0317), (4, 0.0316), (3, 0.0316), (2.5, 0.0313), (2.2, 0.0261), (2.15, 0.0245),
+    (2.1, 0.0228), (2.05, 0.0215), (2, 0.0201), (1.95, 0.0185), (1.9, 0.0163), (1.85, 0.0145), (1.8, 0.0122),
+    (1.75, 0.0100), (1.7, 0.0078), (1.65, 0.0011),
+)  # fmt: skip
+#: Table 4-2: friction valve [V] -> differential pressure [Pa] at 94.25 rad/s
+TABLE_4_2 = (
+    (0, 0.3601e6), (1, 0.3798e6), (1.5, 0.4061e6), (1.9, 0.5417e6), (2.1, 0.6635e6), (2.3, 0.841e6),
+    (2.4, 1.0487e6), (2.45, 1.1804e6), (2.5, 1.2525e6), (2.55, 1.4672e6), (2.6, 1.6152e6), (2.65, 1.8511e6),
+    (2.7, 2.0938e6),
+)  # fmt: skip
+#: Table 5-2: (name, leak valve V, Lt [m^3/(s Pa)], QL0 [m^3/s])
+TABLE_5_2 = (
+    ("normal", 10.0, 4.784e-12, 2.413e-6),
+    ("minor", 2.0, 2.523e-11, 1.382e-5),
+    ("major", 1.75, 6.006e-11, 1.465e-5),
+)
+#: Table 5-3: (name, friction valve V, a1, a2, a3) of F = a2 v + (a1 v^2 + a3) sgn(v)
+TABLE_5_3 = (
+    ("normal", 0.0, 6.589e4, 2.144e3, 436.0),
+    ("minor", 2.3, 1.162e6, -7.440e3, 500.0),
+    ("major", 2.5, 4.462e6, 1.863e4, 551.0),
+)  # noqa: E501
+#: pump speeds of the friction experiment, 150 .. 1050 RPM (Section 5.2.2)
+FRICTION_SPEEDS_RAD_S = tuple(np.linspace(15.58, 109.0, 8))
+#: dP range of the Table 5-2 leakage experiment (friction valve swept 0 .. 2.7 V, Table 4-2)
+LEAKAGE_DP_RANGE_PA = (0.36e6, 2.1e6)
+#: friction-valve voltages of Table 4-2 used in the fit (the rest is reported only)
+TABLE_4_2_FITTED_MAX_VOLTS = 2.3
+
+
+# --------------------------------------------------------------------------- residual tables
+
+
+def table_4_1_residuals(rig: RigParams | None = None) -> list[dict[str, float]]:
+    """Rig steady velocity at 94.25 rad/s vs Table 4-1, per leakage-valve voltage."""
+    rig = RigParams() if rig is None else rig
+    rows = []
+    v_nc = rig_steady_state(SPEED_900_RPM, 10.0, 0.0, rig).velocity_m_s
+    for volts, v_tab in TABLE_4_1:
+        ss = rig_steady_state(SPEED_900_RPM, volts, 0.0, rig)
+        rows.append(
+            {
+                "leak_volts": float(volts),
+                "velocity_table_m_s": v_tab,
+                "velocity_rig_m_s": ss.velocity_m_s,
+                "error_m_s": ss.velocity_m_s - v_tab,
+                "leak_percent_table": 100 * (1 - v_tab / 0.0317),
+                "leak_percent_rig": 100 * (1 - ss.velocity_m_s / v_nc),
+                "delta_p_rig_pa": ss.delta_p_pa,
+            }
+        )
+    return rows
+
+
+def table_4_2_residuals(rig: RigParams | None = None) -> list[dict[str, float]]:
+    """Rig steady differential pressure at 94.25 rad/s vs Table 4-2, per friction-valve voltage."""
+    rig = RigParams() if rig is None else rig
+    rows = []
+    for volts, dp_tab in TABLE_4_2:
+        ss = rig_steady_state(SPEED_900_RPM, 10.0, volts, rig)
+        rows.append(
+            {
+                "friction_volts": float(volts),
+                "delta_p_table_pa": dp_tab,
+                "delta_p_rig_pa": ss.delta_p_pa,
+                "rel_error": ss.delta_p_pa / dp_tab - 1.0,
+                "velocity_rig_m_s": ss.velocity_m_s,
+                "fitted": float(volts <= TABLE_4_2_FITTED_MAX_VOLTS),
+            }
+        )
+    return rows
+
+
+def _parabola(a1: float, a2: float, a3: float, v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return a2 * v + (a1 * v * v + a3) * np.sign(v)
+
+
+def table_5_3_residuals(rig: RigParams | None = None) -> list[dict[str, float]]:
+    """Rig steady dP over the friction-experiment speeds vs the Table 5-3 parabola at the
+    rig's own steady velocity (the comparison of Figure 5-2)."""
+    rig = RigParams() if rig is None else rig
+    rows = []
+    for name, volts, a1, a2, a3 in TABLE_5_3:
+        for w in FRICTION_SPEEDS_RAD_S:
+            ss = rig_steady_state(w, 10.0, volts, rig)
+            dp_tab = float(_parabola(a1, a2, a3, np.array(ss.velocity_m_s))) / rig.piston_area
+            rows.append(
+                {
+                    "friction": name,
+                    "friction_volts": volts,
+                    "speed_rad_s": float(w),
+                    "velocity_rig_m_s": ss.velocity_m_s,
+                    "delta_p_rig_pa": ss.delta_p_pa,
+                    "delta_p_table_5_3_pa": dp_tab,
+                    "rel_error": ss.delta_p_pa / dp_tab - 1.0,
+                }
+            )
+    return rows
+
+
+def leakage_line_fit(rig: RigParams | None = None, leak_volts: float = 10.0, n: int = 12) -> tuple[float, float]:
+    """(Lt, QL0) of a least-squares line through the rig's leakage flow Dp w - A v versus dP
+    at 94.25 rad/s while the friction valve is swept (the Table 5-2 experiment, eq. 5-10)."""
+    rig = RigParams() if rig is None else rig
+    dps, qs = [], []
+    for fv in np.linspace(0.0, 2.45, n):
+        ss = rig_steady_state(SPEED_900_RPM, leak_volts, float(fv), rig)
+        dps.append(ss.delta_p_pa)
+        qs.append(ss.pump_flow_m3_s - ss.piston_flow_m3_s)
+    lt, q0 = np.polyfit(np.array(dps), np.array(qs), 1)
+    return float(lt), float(q0)
+
+
+# --------------------------------------------------------------------------- fits
+
+
+def fit_pump_leakage(rig: RigParams) -> RigParams:
+    """Pump cross-port leakage (xi, K_g) so that the normal-condition loss
+    xi dP + K_g sqrt(dP) + C_ep dP matches the Table 5-2 normal line over the experiment's
+    dP range (linear least squares; the case drain C_ep is held)."""
+    _, _, lt, q0 = TABLE_5_2[0]
+    dp = np.linspace(*LEAKAGE_DP_RANGE_PA, 50)
+    target = lt * dp + q0 - rig.case_drain * dp
+    sq = dp / (dp * dp + rig.orifice_transition_pa**2) ** 0.25
+    X = np.column_stack([dp, sq])
+    (xi, kg), *_ = np.linalg.lstsq(X, target, rcond=None)
+    return rig.replace(pump_crossport_laminar=float(max(xi, 0.0)), pump_crossport_orifice=float(max(kg, 0.0)))
+
+
+def fit_leak_valve(rig: RigParams, verbose: bool = False) -> RigParams:
+    """Needle-valve area law (a_L, V_c, w, p) to the 17 velocities of Table 4-1."""
+    from scipy.optimize import least_squares
+
+    volts = np.array([r[0] for r in TABLE_4_1], dtype=float)
+    v_tab = np.array([r[1] for r in TABLE_4_1])
+
+    def make(z: NDArray[np.float64]) -> RigParams:
+        return rig.replace(
+            leak_valve_gain=float(math.exp(z[0])),
+            leak_valve_crack_volts=float(z[1]),
+            leak_valve_width_volts=float(math.exp(z[2])),
+            leak_valve_exponent=float(z[3]),
+        )
+
+    def res(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        r = make(z)
+        v = np.array([rig_steady_state(SPEED_900_RPM, u, 0.0, r).velocity_m_s for u in volts])
+        return (v - v_tab) / 1e-3  # in mm/s
+
+    z0 = np.array(
+        [math.log(rig.leak_valve_gain), rig.leak_valve_crack_volts, math.log(rig.leak_valve_width_volts),
+         rig.leak_valve_exponent]
+    )  # fmt: skip
+    sol = least_squares(res, z0, bounds=([-30, 1.8, math.log(0.01), 0.5], [0, 4.0, math.log(1.0), 8.0]), x_scale=1.0)
+    if verbose:
+        print(f"leak valve fit: rms {np.sqrt(np.mean(sol.fun**2)):.3f} mm/s, max {np.abs(sol.fun).max():.3f} mm/s")
+    return make(sol.x)
+
+
+def fit_friction_valve(rig: RigParams, verbose: bool = False) -> RigParams:
+    """Friction-valve area law, laminar path and seal friction to Table 5-3 (three parabolas
+    over the friction-experiment speeds) and Table 4-2 for V <= 2.3 V (relative dP residuals)."""
+    from scipy.optimize import least_squares
+
+    t42 = [(v, dp) for v, dp in TABLE_4_2 if v <= TABLE_4_2_FITTED_MAX_VOLTS]
+
+    def make(z: NDArray[np.float64]) -> RigParams:
+        return rig.replace(
+            friction_valve_area=float(math.exp(z[0])),
+            friction_valve_close_volts=float(z[1]),
+            friction_valve_exponent=float(z[2]),
+            friction_valve_laminar=float(math.exp(z[3])),
+            seal_viscous=float(z[4]),
+            seal_coulomb=float(z[5]),
+            seal_static=float(z[5]),
+        )
+
+    def res(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        r = make(z)
+        out = []
+        for _, volts, a1, a2, a3 in TABLE_5_3:
+            for w in FRICTION_SPEEDS_RAD_S:
+                ss = rig_steady_state(w, 10.0, volts, r)
+                tab = float(_parabola(a1, a2, a3, np.array(ss.velocity_m_s))) / r.piston_area
+                out.append(ss.delta_p_pa / tab - 1.0)
+        for volts, dp in t42:
+            out.append(rig_steady_state(SPEED_900_RPM, 10.0, volts, r).delta_p_pa / dp - 1.0)
+        return np.array(out)
+
+    z0 = np.array(
+        [math.log(rig.friction_valve_area), rig.friction_valve_close_volts, rig.friction_valve_exponent,
+         math.log(max(rig.friction_valve_laminar, 1e-14)), rig.seal_viscous, rig.seal_coulomb]
+    )  # fmt: skip
+    lo = [math.log(1e-7), 2.5, 1.0, math.log(1e-16), 0.0, 200.0]
+    hi = [math.log(1e-4), 4.0, 6.0, math.log(1e-9), 1e4, 600.0]
+    sol = least_squares(res, z0, bounds=(lo, hi), x_scale=[1, 0.1, 0.5, 1, 1000, 50])
+    if verbose:
+        print(f"friction fit: rms {np.sqrt(np.mean(sol.fun**2)):.4f}, max {np.abs(sol.fun).max():.4f} (relative dP)")
+    return make(sol.x)
+
+
+def _monotone_penalty(r: RigParams, volts: float = 1.65) -> float:
+    """How far the flow residual of the steady-state balance fails to decrease with v at the
+    most open leakage setting (a Stribeck dip steep enough to create several equilibria,
+    i.e. stick-slip, is penalised)."""
+    from ._kernel import friction_force, leak_flow
+
+    p = r.vector()
+    A = r.piston_area
+    vs = np.linspace(0.0, 0.02, 801)
+    res = np.array([-A * v - leak_flow(friction_force(v, 0.0, p) / A, volts, p) for v in vs])
+    return float(max(0.0, np.max(np.diff(res) / np.diff(vs)) + 0.2 * A) / A)
+
+
+#: friction must not decrease with velocity above this speed (no stick-slip at operating points)
+STABLE_ABOVE_M_S = 2.5e-3
+
+
+def _slope_penalty(r: RigParams, v_min: float = STABLE_ABOVE_M_S) -> float:
+    """Penalty (per 100 N s/m) where the 0 V friction curve slopes down above ``v_min``.
+
+    A falling friction curve (Stribeck dip) makes an operating point dynamically unstable
+    once its slope is below -2 beta L M / V0 (about -100 N s/m with the needle valve
+    open): the piston then sticks and slips.  The fit allows that only below ``v_min``,
+    i.e. near stall, where the rig itself hunts (Table 4-1 at 1.65 V)."""
+    from ._kernel import friction_force
+
+    p = r.vector()
+    vs = np.linspace(v_min, 0.04, 400)
+    f = np.array([friction_force(v, 0.0, p) for v in vs])
+    slope = np.diff(f) / np.diff(vs)
+    return float(max(0.0, -slope.min()) / 100.0)
+
+
+def fit_joint(rig: RigParams, verbose: bool = False, stribeck: bool = False) -> RigParams:
+    """Leakage valve, friction valve and seal friction fitted together: Table 4-1 velocity
+    errors (weight 1 per 0.5 mm/s), Table 5-3 and Table 4-2 (<= 2.3 V) relative dP errors
+    (weight 1 per 5 %), and penalties keeping the steady state unique and stable.
+
+    With ``stribeck=True`` a Stribeck dip is fitted as well.  It improves the near-stall
+    Table 4-1 points (rms 0.25 mm/s instead of 0.72) but any dip makes the near-stall
+    operating point (1.65 V) a stick-slip limit cycle, so the default rig has none."""
+    from scipy.optimize import least_squares
+
+    volts41 = np.array([r[0] for r in TABLE_4_1], dtype=float)
+    v41 = np.array([r[1] for r in TABLE_4_1])
+    t42 = [(v, dp) for v, dp in TABLE_4_2 if v <= TABLE_4_2_FITTED_MAX_VOLTS]
+
+    def make(z: NDArray[np.float64]) -> RigParams:
+        return rig.replace(
+            leak_valve_gain=float(math.exp(z[0])),
+            leak_valve_crack_volts=float(z[1]),
+            leak_valve_width_volts=float(math.exp(z[2])),
+            leak_valve_exponent=float(z[3]),
+            friction_valve_area=float(math.exp(z[4])),
+            friction_valve_close_volts=float(z[5]),
+            friction_valve_exponent=float(z[6]),
+            friction_valve_laminar=float(math.exp(z[7])),
+            seal_viscous=float(z[8]),
+            seal_coulomb=float(z[9]),
+            seal_static=float(z[9] + z[10]),
+            stribeck_velocity=float(math.exp(z[11])),
+        )
+
+    def res(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        r = make(z)
+        out = [
+            (rig_steady_state(SPEED_900_RPM, u, 0.0, r).velocity_m_s - vt) / 0.5e-3
+            for u, vt in zip(volts41, v41, strict=True)
+        ]
+        for _, fv, a1, a2, a3 in TABLE_5_3:
+            for w in FRICTION_SPEEDS_RAD_S:
+                ss = rig_steady_state(w, 10.0, fv, r)
+                tab = float(_parabola(a1, a2, a3, np.array(ss.velocity_m_s))) / r.piston_area
+                out.append((ss.delta_p_pa / tab - 1.0) / 0.05)
+        for fv, dp in t42:
+            out.append((rig_steady_state(SPEED_900_RPM, 10.0, fv, r).delta_p_pa / dp - 1.0) / 0.05)
+        out.append(100.0 * _monotone_penalty(r))
+        out.append(_slope_penalty(r))
+        return np.array(out)
+
+    z0 = np.array(
+        [math.log(rig.leak_valve_gain), rig.leak_valve_crack_volts, math.log(rig.leak_valve_width_volts),
+         rig.leak_valve_exponent, math.log(rig.friction_valve_area), rig.friction_valve_close_volts,
+         rig.friction_valve_exponent, math.log(max(rig.friction_valve_laminar, 1e-14)), rig.seal_viscous,
+         rig.seal_coulomb, max(rig.seal_static - rig.seal_coulomb, 1.0), math.log(rig.stribeck_velocity)]
+    )  # fmt: skip
+    lo = [-30, 1.8, math.log(0.01), 0.5, math.log(1e-7), 2.5, 1.0, math.log(1e-16), 0.0, 200.0, 0.0, math.log(2e-4)]
+    hi = [0, 4.0, math.log(1.0), 8.0, math.log(1e-4), 4.0, 6.0, math.log(1e-9), 1e4, 600.0, 300.0, math.log(2e-2)]
+    if not stribeck:
+        z0[10], hi[10] = 0.0, 1e-9
+    z0 = np.clip(z0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    sol = least_squares(res, z0, bounds=(lo, hi), x_scale=[1, 0.1, 0.5, 0.5, 1, 0.1, 0.5, 1, 1000, 50, 50, 0.5])
+    if verbose:
+        f = sol.fun
+        e41, efr = 0.5 * f[:17], 5 * f[17:-2]
+        print(
+            f"joint fit: Table 4-1 rms {np.sqrt(np.mean(e41**2)):.3f} mm/s (max {np.abs(e41).max():.3f}); "
+            f"friction rms {np.sqrt(np.mean(efr**2)):.2f} % (max {np.abs(efr).max():.2f} %); penalties {f[-2]:.3g}, {f[-1]:.3g}"
+        )
+    return make(sol.x)
+
+
+def fit_all(rig: RigParams | None = None, verbose: bool = True) -> RigParams:
+    """Pump leakage (linear least squares), then the separate valve fits as a start, then
+    the joint fit of both valves and the seal friction (no Stribeck dip, see :func:`fit_joint`)."""
+    r = RigParams() if rig is None else rig
+    r = fit_pump_leakage(r)
+    r = fit_friction_valve(r.replace(seal_static=r.seal_coulomb), verbose)
+    r = fit_leak_valve(r, verbose)
+    r = fit_joint(r, verbose)
+    return r.replace(seal_static=r.seal_coulomb)
+
+
+def _round_sig(x: float, sig: int = 4) -> float:
+    if x == 0 or not math.isfinite(x):
+        return x
+    return float(f"{x:.{sig - 1}e}")
+
+
+def rounded(rig: RigParams, fields: Sequence[str] | None = None, sig: int = 4) -> RigParams:
+    """Copy with the fitted fields rounded to ``sig`` significant digits."""
+    names = fields or [f.name for f in dataclasses.fields(rig)]
+    return rig.replace(**{n: _round_sig(getattr(rig, n), sig) for n in names})
+
+
+# --------------------------------------------------------------------------- report
+
+
+def markdown_tables(rig: RigParams | None = None) -> str:
+    """Residual tables of docs/calibration.md as Markdown."""
+    rig = RigParams() if rig is None else rig
+    lines = ["### Table 4-1 (leakage valve, 94.25 rad/s, friction valve 0 V)", "",
+             "| leak V | v table [mm/s] | v rig [mm/s] | error [mm/s] | leak % table | leak % rig | dP rig [MPa] |",
+             "|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for r in table_4_1_residuals(rig):
+        lines.append(
+            f"| {r['leak_volts']:g} | {r['velocity_table_m_s'] * 1e3:.1f} | {r['velocity_rig_m_s'] * 1e3:.2f} | "
+            f"{r['error_m_s'] * 1e3:+.2f} | {r['leak_percent_table']:.1f} | {r['leak_percent_rig']:.1f} | "
+            f"{r['delta_p_rig_pa'] / 1e6:.3f} |"
+        )
+    lines += ["", "### Table 4-2 (friction valve, 94.25 rad/s, leakage valve 10 V)", "",
+              "| friction V | dP table [MPa] | dP rig [MPa] | rel. error | v rig [mm/s] | fitted |",
+              "|---:|---:|---:|---:|---:|:---:|"]  # fmt: skip
+    for r in table_4_2_residuals(rig):
+        lines.append(
+            f"| {r['friction_volts']:g} | {r['delta_p_table_pa'] / 1e6:.4f} | {r['delta_p_rig_pa'] / 1e6:.4f} | "
+            f"{100 * r['rel_error']:+.1f} % | {r['velocity_rig_m_s'] * 1e3:.2f} | {'yes' if r['fitted'] else 'no'} |"
+        )
+    lines += ["", "### Table 5-3 (friction parabolas at the rig's steady velocity, 15.58 .. 109 rad/s)", "",
+              "| friction | speed [rad/s] | v rig [mm/s] | dP rig [MPa] | dP Table 5-3 [MPa] | rel. error |",
+              "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for r in table_5_3_residuals(rig):
+        lines.append(
+            f"| {r['friction']} | {r['speed_rad_s']:.2f} | {r['velocity_rig_m_s'] * 1e3:.2f} | "
+            f"{r['delta_p_rig_pa'] / 1e6:.4f} | {r['delta_p_table_5_3_pa'] / 1e6:.4f} | {100 * r['rel_error']:+.1f} % |"
+        )
+    lines += [
+        "",
+        "### Table 5-2 (leakage lines of the rig, eq. 5-10 fitted as in Section 5.2.1)",
+        "",
+        "| condition | leak V | Lt table | Lt rig | QL0 table | QL0 rig |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, volts, lt, q0 in TABLE_5_2:
+        lr, qr = leakage_line_fit(rig, volts)
+        lines.append(f"| {name} | {volts:g} | {lt:.3e} | {lr:.3e} | {q0:.3e} | {qr:.3e} |")
+    return "\n".join(lines) + "\n"
+
+
+def figures(folder: str, rig: RigParams | None = None) -> list[str]:
+    """Calibration figures (PNG) into ``folder``; returns the paths."""
+    import os
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rig = RigParams() if rig is None else rig
+    os.makedirs(folder, exist_ok=True)
+    paths = []
+    # Table 4-1
+    volts = np.linspace(1.6, 10.0, 300)
+    v = [rig_steady_state(SPEED_900_RPM, u, 0.0, rig).velocity_m_s * 1e3 for u in volts]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for a, xlim in zip(ax, [(0, 10.2), (1.6, 2.6)], strict=True):
+        a.plot(volts, v, label="rig simulator")
+        a.plot([r[0] for r in TABLE_4_1], [r[1] * 1e3 for r in TABLE_4_1], "o", label="Table 4-1")
+        a.set_xlim(*xlim)
+        a.set_xlabel("leakage valve command [V]")
+        a.set_ylabel("steady velocity at 94.25 rad/s [mm/s]")
+        a.grid(alpha=0.3)
+    ax[0].legend()
+    p = os.path.join(folder, "calibration_table_4_1.png")
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    # Table 4-2
+    fv = np.linspace(0.0, 2.75, 200)
+    dp = [rig_steady_state(SPEED_900_RPM, 10.0, u, rig).delta_p_pa / 1e6 for u in fv]
+    fig, a = plt.subplots(figsize=(6.5, 4.2), constrained_layout=True)
+    a.plot(fv, dp, label="rig simulator (Table 5-3 choice)")
+    a.plot([r[0] for r in TABLE_4_2], [r[1] / 1e6 for r in TABLE_4_2], "o", label="Table 4-2")
+    for _, volts, a1, a2, a3 in TABLE_5_3:
+        ss = rig_steady_state(SPEED_900_RPM, 10.0, volts, rig)
+        a.plot(volts, float(_parabola(a1, a2, a3, np.array(ss.velocity_m_s))) / rig.piston_area / 1e6, "s",
+               color="C3", label="Table 5-3 at the rig velocity" if volts == 0 else None)  # fmt: skip
+    a.axhline(rig.relief_pressure / 1e6, ls="--", color="0.5", label="relief 3.447 MPa")
+    a.set_xlabel("friction valve command [V]")
+    a.set_ylabel("steady dP at 94.25 rad/s [MPa]")
+    a.legend()
+    a.grid(alpha=0.3)
+    p = os.path.join(folder, "calibration_table_4_2.png")
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    # Table 5-3
+    fig, a = plt.subplots(figsize=(6.5, 4.2), constrained_layout=True)
+    for i, (name, volts, a1, a2, a3) in enumerate(TABLE_5_3):
+        ss = [rig_steady_state(w, 10.0, volts, rig) for w in np.linspace(5, 115, 40)]
+        vv = np.array([s.velocity_m_s for s in ss])
+        a.plot(vv * 1e3, [s.delta_p_pa / 1e6 for s in ss], color=f"C{i}", label=f"rig, {name} ({volts:g} V)")
+        vg = np.linspace(0.002, vv.max(), 50)
+        a.plot(vg * 1e3, _parabola(a1, a2, a3, vg) / rig.piston_area / 1e6, "--", color=f"C{i}",
+               label=f"Table 5-3 {name}")  # fmt: skip
+    a.axhline(rig.relief_pressure / 1e6, ls=":", color="0.5")
+    a.set_xlabel("steady velocity [mm/s]")
+    a.set_ylabel("steady dP [MPa]")
+    a.legend(fontsize=8)
+    a.grid(alpha=0.3)
+    p = os.path.join(folder, "calibration_table_5_3.png")
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    return paths
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: ``--fit`` refits and prints the [rig] table; ``--tables`` prints the
+    residual tables; ``--figures DIR`` writes the figures."""
+    ap = argparse.ArgumentParser(prog="python -m ehafdd.plant.calibration")
+    ap.add_argument("--fit", action="store_true")
+    ap.add_argument("--tables", action="store_true")
+    ap.add_argument("--figures", metavar="DIR")
+    a = ap.parse_args(argv)
+    rig: Any = RigParams()
+    if a.fit:
+        rig = rounded(fit_all(rig))
+        print(rig_params_to_toml(rig))
+    if a.tables:
+        print(markdown_tables(rig))
+    if a.figures:
+        for p in figures(a.figures, rig):
+            print(p)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
