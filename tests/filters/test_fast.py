@@ -1,0 +1,65 @@
+"""The numba fast path against the NumPy reference on the same data (1e-9)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ehafdd.imm import BankSpec, IMMRunner
+from ehafdd.measurements import measurements_from_run
+from ehafdd.model import ModelConfig
+
+N = 600  # includes the switch from condition 1 to 2 at sample 500
+
+CASES = [
+    ("imm-ekf", True, {}),
+    ("imm-ekf", False, {}),
+    ("imm-svsf-fbl", True, {}),
+    ("imm-svsf-fbl", False, {}),
+    ("imm-svsf-vbl", True, {}),
+    ("imm-svsf-vbl", False, {}),
+    ("imm-svsf-vbl", True, {"saturation": "all"}),
+    ("imm-svsf-vbl", True, {"psi_shape": "gain"}),
+    ("imm-ekf", True, {"model_config": ModelConfig("euler")}),
+    ("imm-svsf-vbl", True, {"model_config": ModelConfig("substep", 4)}),
+]
+
+
+@pytest.mark.parametrize(("strategy", "interacting", "options"), CASES)
+def test_fast_equals_reference(params, short_run, strategy, interacting, options):
+    run, _ = short_run
+    meas = measurements_from_run(run.iloc[: N + 200])
+    spec = BankSpec(strategy, params, **options)
+    z = meas.z(spec.kind)[:N]
+    om = meas.omega[:N]
+    ref = IMMRunner(spec, fast=False, interacting=interacting)
+    fast = IMMRunner(spec, fast=True, interacting=interacting)
+    mu_r, x_r = ref.process_measurements(om, z)
+    mu_f, x_f = fast.process_measurements(om, z)
+    assert np.abs(mu_r - mu_f).max() < 1e-9
+    scale = np.abs(x_r).max(axis=0)
+    assert (np.abs(x_r - x_f) / scale).max() < 1e-9
+    # mode probabilities moved (the comparison is not trivial)
+    assert np.ptp(mu_r[:, 1]) > 0.05
+    d = np.sqrt(np.einsum("nii->ni", ref.P))
+    np.testing.assert_allclose(fast.P / (d[:, :, None] * d[:, None, :]), ref.P / (d[:, :, None] * d[:, None, :]),
+                               atol=1e-9)  # fmt: skip
+    assert np.array_equal(ref.stats, fast.stats)
+
+
+def test_chunks_equal_one_batch(params, short_run):
+    run, _ = short_run
+    meas = measurements_from_run(run)
+    spec = BankSpec("imm-svsf-vbl", params)
+    z, om = meas.z("svsf"), meas.omega
+    one = IMMRunner(spec)
+    mu1, x1 = one.process_measurements(om, z)
+    s1 = one.smooth(mu1)
+    many = IMMRunner(spec)
+    parts = [many.process_measurements(om[a : a + 377], z[a : a + 377]) for a in range(0, len(om), 377)]
+    mu2 = np.concatenate([p[0] for p in parts])
+    x2 = np.concatenate([p[1] for p in parts])
+    assert np.array_equal(mu1, mu2) and np.array_equal(x1, x2)
+    many2 = IMMRunner(spec)
+    s2 = np.concatenate([many2.smooth(mu1[a : a + 150]) for a in range(0, len(mu1), 150)])
+    np.testing.assert_allclose(s1, s2, rtol=0, atol=1e-12)
