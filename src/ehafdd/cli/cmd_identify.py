@@ -33,6 +33,7 @@ EXAMPLES = """\
   ehafdd identify prbs --condition 1 --json
   ehafdd identify oe --condition 1 --simulate --json
   ehafdd identify leakage run1.parquet run2.parquet --level major
+  ehafdd identify tables --simulate --plant rig --conditions 1-9 --csv-dir ch5
 """
 
 PROCEDURES = (
@@ -46,6 +47,7 @@ PROCEDURES = (
     "order",
     "prbs",
     "oe",
+    "tables",
 )
 
 
@@ -69,6 +71,7 @@ def register(sub: Any) -> None:
         "order": "Hankel SVD and ARX orders 1..10 (Section 5.3.2.5)",
         "prbs": "PRBS input design (Section 5.3.3, Tables 5-11, 5-14)",
         "oe": "third-order output-error model and validation RMSE (Tables 5-12, 5-13, 5-15)",
+        "tables": "every procedure on a simulated plant next to thesis Tables 5-2..5-15",
     }
     for name in PROCEDURES:
         p = isub.add_parser(
@@ -85,7 +88,10 @@ def register(sub: Any) -> None:
                 "--plant", choices=["rig", "lumped"], default="rig", help="plant for --simulate (default rig)"
             )
             p.add_argument("--seed", type=int, default=0, help="simulation seed")
-        if name not in ("leakage", "friction", "prbs"):
+        if name == "tables":
+            p.add_argument("--conditions", default="1-9", help="conditions, e.g. 1-9 or 1,3,5 (default 1-9)")
+            p.add_argument("--csv-dir", default=None, metavar="DIR", help="also write one CSV per table")
+        if name not in ("leakage", "friction", "prbs", "tables"):
             p.add_argument("--condition", type=int, default=1, metavar="N", help="Table 6-4 condition 1..9 (default 1)")
         if name in ("leakage", "friction"):
             p.add_argument("--level", default=None, help="level name of the logged data (default: from valve columns)")
@@ -340,7 +346,8 @@ def run(args: argparse.Namespace) -> int:
             fig, ax = plt.subplots(figsize=(7, 4))
             d = res.points
             ax.plot(d["volts"], d["velocity_m_s"] * 1e3, "o")
-            vv = np.linspace(res.offset_v, d["volts"].max(), 50)
+            lo_v, hi_v = res.linear_region_v
+            vv = np.linspace(lo_v, hi_v, 50)
             ax.plot(vv, res.gain_m_s_per_v * (vv - res.offset_v) * 1e3, "-")
             ax.set_xlabel("input [V]")
             ax.set_ylabel("steady velocity [mm/s]")
@@ -420,17 +427,67 @@ def run(args: argparse.Namespace) -> int:
             ax.set_ylabel("input [V]")
     elif proc == "oe":
         out, fig = _oe(args, params)
+    elif proc == "tables":
+        out = _tables(args, params)
     else:  # pragma: no cover
         raise EhafddError(f"unknown procedure {proc!r}")
     if fig is not None and args.plot:
         fig.tight_layout()
         fig.savefig(args.plot, dpi=110)
         out["plot"] = args.plot
+    if out.pop("_quiet", False):
+        return 0
     if args.json:
         print_json(out)
     else:
         _print_human(out)
     return 0
+
+
+def _parse_conditions(text: str, n: int) -> list[int]:
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                a, b = part.split("-")
+                out += list(range(int(a), int(b) + 1))
+            elif part.strip():
+                out.append(int(part))
+    except ValueError:
+        raise EhafddError(f"--conditions: expected e.g. 1-9 or 1,3,5, got {text!r}") from None
+    bad = [c for c in out if not 1 <= c <= n]
+    if bad or not out:
+        raise EhafddError(f"--conditions: conditions must be 1..{n}, got {text!r}")
+    return out
+
+
+def _tables(args: argparse.Namespace, params: EHAParams) -> dict[str, Any]:
+    from ..identify.chapter5 import chapter5_tables
+
+    if args.data:
+        raise EhafddError("tables runs simulated experiments only; use --simulate (the other procedures read logs)")
+    if not args.simulate:
+        raise EhafddError("tables needs --simulate")
+    conds = _parse_conditions(args.conditions, params.n_modes)
+    tabs = chapter5_tables(
+        params, args.plant, seed=args.seed, conditions=conds, progress=not args.quiet and sys.stderr.isatty()
+    )
+    if args.csv_dir:
+        d = Path(args.csv_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        for k, v in tabs.items():
+            v.to_csv(d / f"{k}.csv", index=False)
+    if not args.json:
+        with pd.option_context("display.width", 200, "display.max_columns", 40):
+            for k, v in tabs.items():
+                print(f"== {k}")
+                print(v.drop(columns=[c for c in ("oe_model",) if c in v.columns]).to_string(index=False))
+    return {
+        "procedure": "tables",
+        "plant": args.plant,
+        **{k: v.to_dict(orient="records") for k, v in tabs.items()},
+        "_quiet": not args.json,
+    }
 
 
 def _oe(args: argparse.Namespace, params: EHAParams) -> tuple[dict[str, Any], Any]:

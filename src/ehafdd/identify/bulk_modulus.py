@@ -189,6 +189,8 @@ class BulkModulusResult:
     observability_rank : ndarray
         Rank per checked sample (every ``rank_every`` samples).
     rank_t : ndarray
+    speed_column : str
+        Column used as the pump speed.
     """
 
     bulk_modulus_pa: float
@@ -201,6 +203,7 @@ class BulkModulusResult:
     position_m: NDArray[np.float64] = field(repr=False)
     observability_rank: NDArray[np.int64] = field(repr=False)
     rank_t: NDArray[np.float64] = field(repr=False)
+    speed_column: str = "omega_cmd"
 
     def time_within(self, reference: float, tol: float = 0.05) -> float:
         """First time after which the estimate stays within ``tol`` (relative) of ``reference``."""
@@ -219,6 +222,8 @@ class BulkModulusResult:
             "observability_rank_min": int(self.observability_rank.min()),
             "observability_rank_max": int(self.observability_rank.max()),
             "final_std_pa": float(self.beta_std[-1]),
+            "observability_full_rank_fraction": float(np.mean(self.observability_rank == 4)),
+            "speed_column": self.speed_column,
         }
 
     def to_pandas(self) -> pd.DataFrame:
@@ -268,6 +273,7 @@ def estimate_bulk_modulus(
     measurement_noise_var: float = MEASUREMENT_NOISE_VAR,
     tolerance: float = 0.05,
     rank_every: int = 100,
+    speed_column: str | None = None,
 ) -> BulkModulusResult:
     """Estimate beta from a run (Section 5.2.4, eqs. 5-20..5-27).
 
@@ -292,6 +298,10 @@ def estimate_bulk_modulus(
         Relative band for the convergence time.
     rank_every : int
         Observability rank is evaluated every this many samples.
+    speed_column : str, optional
+        Column holding the pump speed omega_p of eq. (5-19) [rad/s].  Default: the measured
+        motor speed ``omega_motor_rad_s`` when the log has it (the pump turns with the motor,
+        whose speed loop lags the command by ~20 Hz dynamics), else ``omega_cmd``.
 
     Returns
     -------
@@ -300,7 +310,9 @@ def estimate_bulk_modulus(
     require_columns(run, ["t", "omega_cmd", "position_m"])
     T = sample_time(run)
     y = np.ascontiguousarray(run["position_m"].to_numpy(dtype=float))
-    om = run["omega_cmd"].to_numpy(dtype=float)
+    col = speed_column or ("omega_motor_rad_s" if "omega_motor_rad_s" in run.columns else "omega_cmd")
+    require_columns(run, [col])
+    om = run[col].to_numpy(dtype=float)
     sdp = np.sign(run["delta_p_pa"].to_numpy(dtype=float)) if "delta_p_pa" in run.columns else np.sign(om)
     u = np.ascontiguousarray(actuator.pump_displacement * om - sdp * condition.leakage.offset)
     Q = np.diag(np.asarray(process_noise_diag, dtype=float))
@@ -335,4 +347,5 @@ def estimate_bulk_modulus(
         position_m=y,
         observability_rank=ranks,
         rank_t=t[idx],
+        speed_column=col,
     )

@@ -426,34 +426,38 @@ class SteadyGainResult:
 
 
 def linear_region(
-    volts: NDArray[np.float64], velocity: NDArray[np.float64], slope_tol: float = 0.25
+    volts: NDArray[np.float64], velocity: NDArray[np.float64], slope_tol: float = 0.25, min_slope_frac: float = 0.3
 ) -> tuple[int, int]:
-    """Index range [i0, i1] of the longest run of points with near-constant slope.
+    """Indices (i0, i1) bounding the piece-wise linear region of steady points (Table 5-6).
 
-    Incremental slopes between consecutive input levels within ``slope_tol`` (relative) of
-    their median over moving points define the piece-wise linear region.
+    The incremental slopes between consecutive input levels are computed; increments whose
+    slope is below ``min_slope_frac`` of the largest one are excluded (dead-zone and
+    saturation, e.g. at the relief valve); the region is the longest run of consecutive
+    increments whose slopes are all within ``slope_tol`` (relative) of that run's median
+    (ties: the steeper run).
     """
     order = np.argsort(volts)
     V, v = volts[order], velocity[order]
     s = np.diff(v) / np.diff(V)
-    moving = v[1:] > 1e-4
-    if moving.sum() < 1:
+    if s.size == 0 or np.max(s) <= 0:
         raise DataError("steady gain: the actuator never moves at these inputs")
-    ref = np.median(s[moving])
-    ok = moving & (np.abs(s - ref) <= slope_tol * abs(ref))
-    best = (0, -1)
-    i = 0
-    while i < ok.size:
-        if ok[i]:
-            j = i
-            while j + 1 < ok.size and ok[j + 1]:
-                j += 1
-            if j - i > best[1] - best[0]:
-                best = (i, j)
-            i = j + 1
-        else:
-            i += 1
-    if best[1] < best[0]:
+    usable = s >= min_slope_frac * np.max(s)
+    best: tuple[int, int] | None = None
+    best_key = (-1, -np.inf)
+    for i in range(s.size):
+        if not usable[i]:
+            continue
+        for j in range(i, s.size):
+            if not usable[j]:
+                break
+            seg = s[i : j + 1]
+            med = np.median(seg)
+            if np.any(np.abs(seg - med) > slope_tol * med):
+                break
+            key = (j - i, float(med))
+            if key > best_key:
+                best_key, best = key, (i, j)
+    if best is None:
         raise DataError("steady gain: no linear region found")
     return int(order[best[0]]), int(order[best[1] + 1])
 
@@ -470,7 +474,7 @@ def steady_gain(
     region_v : (float, float), optional
         Input range to fit; default: the detected piece-wise linear region.
     slope_tol : float
-        Relative slope tolerance of the linear-region detection.
+        Relative slope tolerance of the linear-region detection (:func:`linear_region`).
     """
     require_columns(points, ["volts", "velocity_m_s"], "steady points")
     V = np.abs(points["volts"].to_numpy(dtype=float))
