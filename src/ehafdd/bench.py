@@ -1,0 +1,821 @@
+r"""Benchmarks: speed of the FDD strategies as a measured property (GUIDE section 8).
+
+Three measurements, all on the same 10 kHz data:
+
+:func:`run_benchmark`
+    Microseconds per sample and real-time factor of every strategy (nine modes) for
+    the NumPy reference and the numba fast path of :mod:`ehafdd.imm`, and of an IMM
+    of nine ``filterpy`` EKFs built on the same filter model (eq. 6-4, the functions
+    :func:`ehafdd.model.transition` / :func:`ehafdd.model.jacobian`) with the same
+    Q, R, Pi, mu0, x0 and P0 (only when ``filterpy`` is importable).
+:func:`long_log_benchmark`
+    One long log (an hour of 10 kHz data is 36 M samples) diagnosed chunk by chunk
+    through the streaming pipeline of ``ehafdd monitor``
+    (:class:`ehafdd.io.stream.ConditionMonitor`, :func:`ehafdd.io.stream.run_monitor`)
+    with decimated Parquet output; reports peak RSS and throughput.
+:func:`cold_compile_time`
+    numba compile time of the fast path in a fresh interpreter with an empty cache.
+
+Definitions
+-----------
+* ``us_per_step``: wall time of one IMM cycle (mixing, nine mode filters, mode
+  probabilities, combination) in microseconds, the best of ``repeats`` runs
+  (:func:`time.perf_counter`), excluding set-up (bank construction, measurement
+  building).  The reference and filterpy run on a shorter slice of the same data and
+  are scaled per step.
+* ``realtime_factor = simulated seconds / wall seconds = T_s / (us_per_step 1e-6)``,
+  with the sample time ``T_s = 1e-4`` s: 100 x real time is 1 us per sample.
+* ``compile_time_s``: first call of the kernel in this process (numba compiles, or
+  loads its on-disk cache, ``cache=True``) minus a steady call of the same length.
+
+The data are the built-in scenario ``test1`` (Table 6-5: +-106.81 rad/s steps,
+conditions 1..9) on the rig simulator, with the nine segments shortened to
+``seconds / 9`` each so that every condition is present whatever ``seconds``.
+Everything runs in this one thread: the kernels are serial (no ``prange``) and the
+4 x 4 NumPy algebra of the reference does not use BLAS threads.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from .errors import EhafddError, ParameterError
+
+__all__ = [
+    "BENCH_STRATEGIES",
+    "StrategyTiming",
+    "BenchResult",
+    "bench_measurements",
+    "time_fast",
+    "time_reference",
+    "FilterpyIMM",
+    "time_filterpy",
+    "run_benchmark",
+    "cold_compile_time",
+    "peak_rss_mb",
+    "machine_info",
+    "LongLogResult",
+    "tiled_run_chunks",
+    "write_tiled_parquet",
+    "long_log_benchmark",
+]
+
+#: Strategies timed by :func:`run_benchmark` (the three of Chapter 3).
+BENCH_STRATEGIES = ("imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl")
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far [MiB] (``ru_maxrss``; kB on Linux)."""
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return float(r) / (1024.0 * 1024.0) if sys.platform == "darwin" else float(r) / 1024.0
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU, interpreter and library versions, and the load average (the numbers depend on them)."""
+    import numba
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    info: dict[str, Any] = {
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "numba_num_threads": int(numba.config.NUMBA_NUM_THREADS),
+        "platform": platform.platform(),
+    }
+    try:
+        info["load_average_1min"] = os.getloadavg()[0]
+    except OSError:
+        pass
+    return info
+
+
+def bench_measurements(
+    seconds: float = 2.0, seed: int = 0, plant: str = "rig", params: Any = None, filtered: bool = False
+) -> Any:
+    """Filter measurements of ``test1`` compressed to ``seconds`` (all nine conditions present).
+
+    Returns
+    -------
+    ehafdd.measurements.Measurements
+    """
+    from .measurements import measurements_from_run
+    from .plant import simulate
+    from .scenarios import load_scenario
+
+    if not seconds > 0:
+        raise ParameterError(f"seconds must be > 0, got {seconds}")
+    sc = load_scenario("test1", params=params)
+    seg = tuple(dataclasses.replace(s, duration_s=float(seconds) / len(sc.segments)) for s in sc.segments)
+    sc = sc.replace(segments=seg, name=f"test1-{seconds:g}s")
+    if sc.n_samples < 50:
+        raise ParameterError(f"seconds={seconds:g} gives only {sc.n_samples} samples (need >= 50)")
+    run = simulate(sc, plant=plant, seed=seed, params=params).to_pandas(true_state=False)  # type: ignore[arg-type]
+    return measurements_from_run(run, filtered=filtered)
+
+
+def _best_of(fn: Callable[[], Any], repeats: int) -> float:
+    best = float("inf")
+    for _ in range(max(int(repeats), 1)):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+@dataclass(frozen=True)
+class _Timing:
+    seconds: float
+    first_call_s: float
+    mu: NDArray[np.float64]
+
+
+def time_fast(spec: Any, omega: NDArray, z: NDArray, repeats: int = 5, interacting: bool = True) -> _Timing:
+    """Best wall time of the numba fast path over the whole of ``omega``/``z`` (fresh bank each run).
+
+    ``first_call_s`` is the first call of this process on the same data (includes
+    compiling or loading the numba cache).
+    """
+    from .imm import IMMRunner
+
+    t0 = time.perf_counter()
+    mu, _ = IMMRunner(spec, fast=True, interacting=interacting).process_measurements(omega, z)
+    first = time.perf_counter() - t0
+
+    def once() -> None:
+        IMMRunner(spec, fast=True, interacting=interacting).process_measurements(omega, z)
+
+    # construction of the runner is excluded: time it separately and subtract its best
+    build = _best_of(lambda: IMMRunner(spec, fast=True, interacting=interacting), repeats)
+    best = max(_best_of(once, repeats) - build, 1e-12)
+    return _Timing(best, first, mu)
+
+
+def time_reference(spec: Any, omega: NDArray, z: NDArray, repeats: int = 1, interacting: bool = True) -> _Timing:
+    """Best wall time of the NumPy reference over ``omega``/``z`` (a short slice: ~4 ms per sample)."""
+    from .imm import IMMRunner
+
+    out: list[NDArray] = []
+
+    def once() -> None:
+        out.append(IMMRunner(spec, fast=False, interacting=interacting).process_measurements(omega, z)[0])
+
+    build = _best_of(lambda: IMMRunner(spec, fast=False, interacting=interacting), repeats)
+    best = max(_best_of(once, repeats) - build, 1e-12)
+    return _Timing(best, float("nan"), out[-1])
+
+
+class FilterpyIMM:
+    """An IMM of filterpy EKFs on the ehafdd filter model (the benchmark's baseline).
+
+    ``filterpy.kalman.IMMEstimator`` over one ``filterpy.kalman.ExtendedKalmanFilter``
+    per mode whose ``predict_x`` is :func:`ehafdd.model.transition` and whose ``F`` is
+    :func:`ehafdd.model.jacobian` at the prior state, with H of eq. (6-6) and the Q, R,
+    Pi, mu0, x0, P0 of ``spec``.  Same time convention as :class:`ehafdd.imm.IMMRunner`:
+    the prediction into sample k uses the input of sample k - 1 (the first sample's
+    input before the first sample).
+
+    Parameters
+    ----------
+    spec : ehafdd.imm.BankSpec
+        Must be ``imm-ekf``.
+    exact_likelihood : bool
+        False (the timed baseline): filterpy's own likelihood,
+        ``scipy.stats.multivariate_normal.logpdf(allow_singular=True)``, which treats S as
+        singular when its eigenvalues span more than ~1/(1e6 eps): with the thesis R
+        (1e-12 m^2 on position, 2.7e9 Pa^2 on dP) it drops the position direction, so
+        its mode probabilities differ from the exact IMM.  True: the exact Gaussian
+        log-density of the innovation (Cholesky of S), for checking that the baseline
+        is the same IMM as :mod:`ehafdd.imm`.
+
+    Raises
+    ------
+    EhafddError
+        If filterpy is not installed.
+    """
+
+    def __init__(self, spec: Any, exact_likelihood: bool = False):
+        try:
+            from filterpy.kalman import ExtendedKalmanFilter, IMMEstimator
+        except ImportError:
+            raise EhafddError("filterpy is not installed (pip install filterpy)") from None
+        from .model import H_EKF, jacobian, transition
+
+        if spec.kind != "ekf":
+            raise ParameterError(f"the filterpy baseline is an IMM of EKFs; got strategy {spec.strategy!r}")
+        p = spec.params
+        act = p.actuator
+        cfg = spec.model_config
+        f = p.filters
+        H = np.array(H_EKF)
+
+        class _ModeEKF(ExtendedKalmanFilter):  # type: ignore[misc]
+            def __init__(self, coeffs: NDArray) -> None:
+                super().__init__(dim_x=4, dim_z=2)
+                self.coeffs = coeffs
+                self.x = np.array(f.initial_state, dtype=float).reshape(4, 1)
+                self.P = np.array(f.initial_cov, dtype=float)
+                self.Q = np.array(f.process_noise_cov, dtype=float)
+                self.R = np.array(spec.R, dtype=float)
+
+            def predict_x(self, u: float = 0.0) -> None:
+                x = self.x[:, 0]
+                self.F = jacobian(x, u, self.coeffs, act, cfg)
+                self.x = transition(x, u, self.coeffs, act, cfg).reshape(4, 1)
+
+            def update(self, z: NDArray) -> None:  # type: ignore[override]
+                super().update(z, HJacobian=lambda _x: H, Hx=lambda x: H @ x)
+
+        class _ExactModeEKF(_ModeEKF):
+            @property
+            def log_likelihood(self) -> float:
+                L = np.linalg.cholesky(self.S)
+                w = np.linalg.solve(L, self.y[:, 0])
+                return float(-0.5 * (w @ w) - np.log(np.diag(L)).sum() - 0.5 * len(w) * np.log(2.0 * np.pi))
+
+            @property
+            def likelihood(self) -> float:
+                return max(float(np.exp(self.log_likelihood)), sys.float_info.min)
+
+        cls = _ExactModeEKF if exact_likelihood else _ModeEKF
+        self.filters = [cls(c) for c in spec.coefficients]
+        self.imm = IMMEstimator(self.filters, spec.initial_mode_probabilities.copy(), spec.transition_matrix.copy())
+        self.u_prev: float | None = None
+
+    def run(self, omega: NDArray, z: NDArray) -> tuple[NDArray, NDArray]:
+        """Process inputs (T,) and measurements (T, 2); returns mode probabilities (T, n) and x (T, 4)."""
+        T = len(omega)
+        mu = np.empty((T, len(self.filters)))
+        xs = np.empty((T, 4))
+        imm = self.imm
+        import warnings
+
+        with warnings.catch_warnings():
+            # scipy.linalg.inv of the ill-conditioned S warns (LinAlgWarning) at every step
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for k in range(T):
+                u = float(omega[k]) if self.u_prev is None else self.u_prev
+                imm.predict(u)
+                imm.update(z[k].reshape(2, 1))
+                mu[k] = imm.mu
+                xs[k] = imm.x[:, 0]
+                self.u_prev = float(omega[k])
+        return mu, xs
+
+
+def time_filterpy(spec: Any, omega: NDArray, z: NDArray, repeats: int = 1) -> _Timing:
+    """Best wall time of :class:`FilterpyIMM` over ``omega``/``z`` (~1-2 ms per sample)."""
+    out: list[NDArray] = []
+
+    def once() -> None:
+        out.append(FilterpyIMM(spec).run(omega, z)[0])
+
+    build = _best_of(lambda: FilterpyIMM(spec), repeats)
+    best = max(_best_of(once, repeats) - build, 1e-12)
+    return _Timing(best, float("nan"), out[-1])
+
+
+def filterpy_available() -> bool:
+    """Whether ``filterpy`` can be imported."""
+    try:
+        import filterpy.kalman  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class StrategyTiming:
+    """Timing of one strategy (nine-mode bank).
+
+    Attributes
+    ----------
+    strategy : str
+    reference_us_per_step, fast_us_per_step : float
+        Wall time per sample [us] of the NumPy reference and of the numba fast path.
+    realtime_factor : float
+        Of the fast path: simulated / wall seconds = ``sample_time / fast time per step``.
+    reference_realtime_factor : float
+    speedup_vs_reference : float
+        ``reference_us_per_step / fast_us_per_step``.
+    compile_time_s : float
+        First call in this process minus a steady call (numba compile or cache load).
+    reference_steps, fast_steps : int
+        Samples timed.
+    max_abs_diff_vs_reference : float
+        max |mu_fast - mu_reference| over the reference slice (the two must agree).
+    """
+
+    strategy: str
+    reference_us_per_step: float
+    fast_us_per_step: float
+    realtime_factor: float
+    reference_realtime_factor: float
+    speedup_vs_reference: float
+    compile_time_s: float
+    reference_steps: int
+    fast_steps: int
+    max_abs_diff_vs_reference: float
+
+
+@dataclass(frozen=True)
+class BenchResult:
+    """Result of :func:`run_benchmark`.
+
+    Attributes
+    ----------
+    strategies : dict of str to StrategyTiming
+    filterpy_us_per_step : float or None
+        IMM of nine filterpy EKFs (None without filterpy).
+    speedup_vs_filterpy : float or None
+        ``filterpy_us_per_step / strategies['imm-ekf'].fast_us_per_step``.
+    filterpy_max_abs_diff : float or None
+        max |mu_filterpy - mu_fast| (IMM-EKF) over the filterpy slice (stock filterpy
+        likelihood, see :class:`FilterpyIMM`).
+    filterpy_exact_max_abs_diff : float or None
+        The same with the exact Gaussian likelihood (``FilterpyIMM(exact_likelihood=True)``)
+        over the first ``min(filterpy_steps, 300)`` samples: the baseline is the same IMM.
+    filterpy_steps : int
+    seconds : float
+        Simulated seconds of data (fast path).
+    sample_time_s : float
+    repeats : int
+    machine : dict
+    """
+
+    strategies: dict[str, StrategyTiming]
+    filterpy_us_per_step: float | None
+    speedup_vs_filterpy: float | None
+    filterpy_max_abs_diff: float | None
+    filterpy_exact_max_abs_diff: float | None
+    filterpy_steps: int
+    seconds: float
+    sample_time_s: float
+    repeats: int
+    machine: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form: ``{"strategies": {name: {...}}, "filterpy_us_per_step", "speedup_vs_filterpy", ...}``."""
+        return {
+            "strategies": {
+                k: {f.name: getattr(v, f.name) for f in dataclasses.fields(v) if f.name != "strategy"}
+                for k, v in self.strategies.items()
+            },  # fmt: skip
+            "filterpy_us_per_step": self.filterpy_us_per_step,
+            "speedup_vs_filterpy": self.speedup_vs_filterpy,
+            "filterpy_max_abs_diff": self.filterpy_max_abs_diff,
+            "filterpy_exact_max_abs_diff": self.filterpy_exact_max_abs_diff,
+            "filterpy_steps": self.filterpy_steps,
+            "seconds": self.seconds,
+            "sample_time_s": self.sample_time_s,
+            "repeats": self.repeats,
+            "machine": self.machine,
+        }
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per strategy (plus ``filterpy-imm-ekf`` when measured)."""
+        rows = [dataclasses.asdict(v) for v in self.strategies.values()]
+        df = pd.DataFrame(rows)
+        if self.filterpy_us_per_step is not None:
+            df["fast_vs_filterpy"] = self.filterpy_us_per_step / df["fast_us_per_step"]
+        return df
+
+    def table(self) -> str:
+        """Plain-text table of the timings and their ratios."""
+        lines = [
+            f"{self.seconds:g} s of 10 kHz data (test1, 9 conditions), 9 modes, best of {self.repeats}; "
+            f"{self.machine.get('cpu', '?')}, 1 thread",
+            f"{'strategy':<14}{'reference':>12}{'fast':>10}{'ref/fast':>10}{'RTF fast':>10}{'RTF ref':>9}"
+            f"{'compile':>9}",
+            f"{'':<14}{'[us/step]':>12}{'[us/step]':>10}{'':>10}{'[x]':>10}{'[x]':>9}{'[s]':>9}",
+        ]
+        for name, v in self.strategies.items():
+            lines.append(
+                f"{name:<14}{v.reference_us_per_step:>12.1f}{v.fast_us_per_step:>10.2f}{v.speedup_vs_reference:>10.0f}"
+                f"{v.realtime_factor:>10.1f}{v.reference_realtime_factor:>9.3f}{v.compile_time_s:>9.2f}"
+            )
+        if self.filterpy_us_per_step is not None:
+            fp = self.filterpy_us_per_step
+            lines.append(
+                f"filterpy IMM of 9 EKFs: {fp:.1f} us/step (RTF {100.0 / fp * (self.sample_time_s / 1e-4):.3f}x); "
+                f"ehafdd fast IMM-EKF is {self.speedup_vs_filterpy:.0f}x faster"
+            )
+            if self.filterpy_max_abs_diff is not None and self.filterpy_exact_max_abs_diff is not None:
+                lines.append(
+                    f"  max |mu_filterpy - mu_ehafdd|: {self.filterpy_max_abs_diff:.2g} with filterpy's likelihood "
+                    f"(allow_singular drops the position channel), {self.filterpy_exact_max_abs_diff:.1e} with the "
+                    "exact likelihood"
+                )
+            for name, v in self.strategies.items():
+                if name != "imm-ekf":
+                    lines.append(f"  {name} fast vs filterpy IMM-EKF: {fp / v.fast_us_per_step:.0f}x")
+        else:
+            lines.append("filterpy not installed: no filterpy baseline")
+        return "\n".join(lines)
+
+
+def run_benchmark(
+    seconds: float = 2.0,
+    strategies: Sequence[str] = BENCH_STRATEGIES,
+    repeats: int = 5,
+    reference_steps: int = 300,
+    filterpy_steps: int = 1000,
+    filterpy: bool | None = None,
+    seed: int = 0,
+    params: Any = None,
+    progress: Callable[[str], None] | None = None,
+) -> BenchResult:
+    """Time every strategy's reference and fast path, and the filterpy IMM, on the same data.
+
+    Parameters
+    ----------
+    seconds : float
+        Simulated seconds of 10 kHz data for the fast path (the whole of it is timed).
+    strategies : sequence of str
+    repeats : int
+        Best of ``repeats`` for the fast path (the reference and filterpy: best of
+        ``max(1, repeats // 3)``).
+    reference_steps, filterpy_steps : int
+        Length of the slice (from the start of the same data) for the reference and
+        filterpy; their time is scaled per step.
+    filterpy : bool, optional
+        Run the filterpy baseline (default: when importable).  True without filterpy
+        raises :class:`~ehafdd.errors.EhafddError`.
+    seed : int
+        Sensor-noise seed of the simulated data.
+    params : EHAParams, optional
+    progress : callable, optional
+        Called with a short message before each measurement.
+
+    Returns
+    -------
+    BenchResult
+    """
+    from .imm import STRATEGIES, BankSpec
+    from .params import default_params
+
+    p = default_params() if params is None else params
+    for s in strategies:
+        if s not in STRATEGIES:
+            raise ParameterError(f"strategy must be one of {', '.join(STRATEGIES)}, got {s!r}")
+    if int(repeats) < 1 or int(reference_steps) < 1 or int(filterpy_steps) < 1:
+        raise ParameterError("repeats, reference_steps and filterpy_steps must be >= 1")
+    use_fp = filterpy_available() if filterpy is None else bool(filterpy)
+    if use_fp and not filterpy_available():
+        raise EhafddError("filterpy is not installed (pip install filterpy), or run without the filterpy baseline")
+    say = progress or (lambda _m: None)
+    say(f"simulating {seconds:g} s of test1 on the rig")
+    meas = bench_measurements(seconds, seed=seed, params=p)
+    dt = float(p.actuator.sample_time)
+    T = meas.omega.shape[0]
+    nref = min(int(reference_steps), T)
+    nfp = min(int(filterpy_steps), T)
+    slow_repeats = max(1, int(repeats) // 3)
+    out: dict[str, StrategyTiming] = {}
+    mu_ekf_fast = None
+    for s in strategies:
+        spec = BankSpec(s, p)
+        z = np.ascontiguousarray(meas.z(spec.kind))
+        om = np.ascontiguousarray(meas.omega)
+        say(f"{s}: fast path, {T} steps x {repeats}")
+        fast = time_fast(spec, om, z, repeats)
+        # steady time of a call as long as the first one: first - steady = compile / cache load
+        compile_s = max(fast.first_call_s - fast.seconds, 0.0)
+        say(f"{s}: NumPy reference, {nref} steps")
+        ref = time_reference(spec, om[:nref], z[:nref], slow_repeats)
+        f_us = fast.seconds / T * 1e6
+        r_us = ref.seconds / nref * 1e6
+        out[s] = StrategyTiming(
+            strategy=s,
+            reference_us_per_step=r_us,
+            fast_us_per_step=f_us,
+            realtime_factor=dt / (f_us * 1e-6),
+            reference_realtime_factor=dt / (r_us * 1e-6),
+            speedup_vs_reference=r_us / f_us,
+            compile_time_s=compile_s,
+            reference_steps=nref,
+            fast_steps=T,
+            max_abs_diff_vs_reference=float(np.max(np.abs(fast.mu[:nref] - ref.mu))),
+        )
+        if s == "imm-ekf":
+            mu_ekf_fast = fast.mu
+    fp_us = fp_speed = fp_diff = fp_exact = None
+    if use_fp:
+        spec = BankSpec("imm-ekf", p)
+        say(f"filterpy IMM of 9 EKFs, {nfp} steps")
+        fp = time_filterpy(spec, meas.omega[:nfp], meas.z("ekf")[:nfp], slow_repeats)
+        fp_us = fp.seconds / nfp * 1e6
+        if "imm-ekf" in out:
+            fp_speed = fp_us / out["imm-ekf"].fast_us_per_step
+            assert mu_ekf_fast is not None
+            fp_diff = float(np.max(np.abs(fp.mu - mu_ekf_fast[:nfp])))
+        else:
+            ekf_fast = time_fast(spec, np.ascontiguousarray(meas.omega), np.ascontiguousarray(meas.z("ekf")), repeats)
+            fp_speed = fp_us / (ekf_fast.seconds / T * 1e6)
+            fp_diff = float(np.max(np.abs(fp.mu - ekf_fast.mu[:nfp])))
+            mu_ekf_fast = ekf_fast.mu
+        nex = min(nfp, 300)
+        say(f"filterpy IMM with the exact likelihood, {nex} steps (agreement check)")
+        mu_ex = FilterpyIMM(spec, exact_likelihood=True).run(meas.omega[:nex], meas.z("ekf")[:nex])[0]
+        fp_exact = float(np.max(np.abs(mu_ex - mu_ekf_fast[:nex])))
+    return BenchResult(
+        strategies=out,
+        filterpy_us_per_step=fp_us,
+        speedup_vs_filterpy=fp_speed,
+        filterpy_max_abs_diff=fp_diff,
+        filterpy_exact_max_abs_diff=fp_exact,
+        filterpy_steps=nfp if use_fp else 0,
+        seconds=T * dt,
+        sample_time_s=dt,
+        repeats=int(repeats),
+        machine=machine_info(),
+    )
+
+
+_COLD_SNIPPET = """
+import time, numpy as np
+from ehafdd.imm import BankSpec, IMMRunner
+out = {}
+for s in %r:
+    spec = BankSpec(s)
+    m = 2 if spec.kind == 'ekf' else 4
+    r = IMMRunner(spec)
+    t0 = time.perf_counter()
+    r.process_measurements(np.zeros(2), np.zeros((2, m)))
+    out[s] = time.perf_counter() - t0
+print(repr(out))
+"""
+
+
+def cold_compile_time(strategies: Sequence[str] = BENCH_STRATEGIES, timeout_s: float = 600.0) -> dict[str, float]:
+    """numba compile time of each strategy's kernel with an empty cache, in a fresh interpreter.
+
+    Runs a subprocess with ``NUMBA_CACHE_DIR`` set to a new temporary folder, so the
+    kernels (and the model functions they call) are compiled from scratch; each value
+    is the wall time of the first 2-sample call [s].  Strategies sharing a kernel
+    (``imm-svsf-fbl`` / ``imm-svsf-vbl``) compile once: the second shows ~0.
+    """
+    with tempfile.TemporaryDirectory(prefix="ehafdd-numba-cold-") as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d, NUMBA_NUM_THREADS="1")
+        proc = subprocess.run(
+            [sys.executable, "-c", _COLD_SNIPPET % (tuple(strategies),)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            check=False,
+        )
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
+        raise EhafddError(f"cold-compile subprocess failed: {tail}")
+    import ast
+
+    return {str(k): float(v) for k, v in ast.literal_eval(proc.stdout.strip().splitlines()[-1]).items()}
+
+
+# --------------------------------------------------------------------------- long logs
+
+
+@dataclass(frozen=True)
+class LongLogResult:
+    """Result of :func:`long_log_benchmark`.
+
+    Attributes
+    ----------
+    strategy : str
+    source : str
+        ``'generate'`` (chunks made on the fly) or ``'parquet'`` (read back with
+        :func:`ehafdd.io.iter_log_chunks`).
+    samples : int
+    simulated_s : float
+    wall_s : float
+        Whole pipeline (chunk source, validation, measurements, filters, output).
+    throughput_samples_per_s : float
+    realtime_factor : float
+    peak_rss_mb : float
+        ``ru_maxrss`` of the process at the end [MiB].
+    rss_before_mb : float
+        ``ru_maxrss`` before the run (interpreter, libraries, the base segment).
+    output_rows : int
+        Decimated rows written.
+    decimate : int
+    chunk_rows : int
+    final_condition : int or None
+    events : int
+    parquet_write_s : float
+        Time to write the input Parquet (``source='parquet'``; else 0).
+    out : str
+        Decimated output file.
+    """
+
+    strategy: str
+    source: str
+    samples: int
+    simulated_s: float
+    wall_s: float
+    throughput_samples_per_s: float
+    realtime_factor: float
+    peak_rss_mb: float
+    rss_before_mb: float
+    output_rows: int
+    decimate: int
+    chunk_rows: int
+    final_condition: int | None
+    events: int
+    parquet_write_s: float
+    out: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready)."""
+        return dataclasses.asdict(self)
+
+
+def _base_segment(base_s: float, seed: int, params: Any) -> pd.DataFrame:
+    """``test1`` (nine 1 s conditions) repeated to ``base_s`` seconds on the rig: one period of the tiled log."""
+    from .plant import simulate
+    from .scenarios import load_scenario
+
+    sc = load_scenario("test1", params=params)
+    reps = max(1, int(round(base_s / sc.duration_s)))
+    sc = sc.replace(segments=sc.segments * reps, name=f"test1x{reps}")
+    run = simulate(sc, plant="rig", seed=seed, params=params).to_pandas(true_state=False)
+    return run[["t", "omega_cmd", "position_m", "delta_p_pa", "condition"]]
+
+
+def tiled_run_chunks(
+    base: pd.DataFrame, duration_s: float, chunk_rows: int = 100_000, sample_time: float = 1e-4
+) -> Iterator[pd.DataFrame]:
+    """Chunks of a long run made by repeating ``base`` end to end, generated on the fly.
+
+    The time column continues (``t = k * sample_time``) and the position of each
+    repetition is offset by the net displacement of the previous ones, so the
+    position is continuous across the joins; pressure and the input repeat as they are
+    (``base`` must span an integer number of input periods so the input is periodic).
+    Only one chunk is in memory at a time.
+    """
+    n_total = int(round(duration_s / sample_time))
+    nb = len(base)
+    om = base["omega_cmd"].to_numpy(dtype=float)
+    x = base["position_m"].to_numpy(dtype=float)
+    dp = base["delta_p_pa"].to_numpy(dtype=float)
+    cond = base["condition"].to_numpy(dtype=np.int64)
+    # displacement per repetition, so that x[0] of the next repetition follows x[-1] by one step
+    shift = (x[-1] - x[0]) + (x[-1] - x[-2])
+    for lo in range(0, n_total, int(chunk_rows)):
+        hi = min(n_total, lo + int(chunk_rows))
+        k = np.arange(lo, hi)
+        rep, i = np.divmod(k, nb)
+        yield pd.DataFrame(
+            {
+                "t": k * sample_time,
+                "omega_cmd": om[i],
+                "position_m": x[i] + rep * shift,
+                "delta_p_pa": dp[i],
+                "condition": cond[i],
+            }
+        )
+
+
+def write_tiled_parquet(
+    path: str | os.PathLike[str], chunks: Iterator[pd.DataFrame], row_group_rows: int = 1_000_000
+) -> int:
+    """Write generated chunks to one Parquet file, ``row_group_rows`` rows per row group; returns rows."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    writer = None
+    rows = 0
+    buf: list[pd.DataFrame] = []
+    nbuf = 0
+    try:
+        for ch in chunks:
+            buf.append(ch)
+            nbuf += len(ch)
+            if nbuf >= row_group_rows:
+                tab = pa.Table.from_pandas(pd.concat(buf, ignore_index=True), preserve_index=False)
+                writer = writer or pq.ParquetWriter(str(path), tab.schema)
+                writer.write_table(tab, row_group_size=row_group_rows)
+                rows += tab.num_rows
+                buf, nbuf = [], 0
+        if buf:
+            tab = pa.Table.from_pandas(pd.concat(buf, ignore_index=True), preserve_index=False)
+            writer = writer or pq.ParquetWriter(str(path), tab.schema)
+            writer.write_table(tab, row_group_size=row_group_rows)
+            rows += tab.num_rows
+    finally:
+        if writer is not None:
+            writer.close()
+    return rows
+
+
+def long_log_benchmark(
+    duration_s: float = 3600.0,
+    strategy: str = "imm-svsf-vbl",
+    source: str = "generate",
+    chunk_rows: int = 100_000,
+    decimate: int = 100,
+    out: str | os.PathLike[str] | None = None,
+    workdir: str | os.PathLike[str] | None = None,
+    base_s: float = 18.0,
+    seed: int = 0,
+    params: Any = None,
+    on_chunk: Callable[[int], None] | None = None,
+) -> LongLogResult:
+    """Diagnose a long 10 kHz log in bounded memory and measure throughput and peak RSS.
+
+    The log is ``base_s`` seconds of ``test1`` on the rig simulator (18 s: the nine
+    conditions twice, an integer number of input periods) repeated to ``duration_s``
+    by :func:`tiled_run_chunks`.  ``source='generate'`` feeds the chunks straight to
+    the monitor; ``source='parquet'`` first writes them to a Parquet file (row groups
+    of 1 M rows) in ``workdir`` and streams it back with
+    :func:`ehafdd.io.iter_log_chunks` (validation included).  The diagnosis is the
+    streaming pipeline of ``ehafdd monitor`` (causal measurements, fast path, Schmitt
+    decision) writing every ``decimate``-th sample to a Parquet file.
+
+    Returns
+    -------
+    LongLogResult
+    """
+    from .io.stream import ConditionMonitor, run_monitor
+    from .params import default_params
+
+    if source not in ("generate", "parquet"):
+        raise ParameterError(f"source must be 'generate' or 'parquet', got {source!r}")
+    if not duration_s > 0:
+        raise ParameterError(f"duration_s must be > 0, got {duration_s}")
+    p = default_params() if params is None else params
+    dt = float(p.actuator.sample_time)
+    base = _base_segment(base_s, seed, p)
+    tmp = tempfile.TemporaryDirectory(prefix="ehafdd-longlog-", dir=workdir)
+    try:
+        d = Path(tmp.name)
+        out_path = Path(out) if out is not None else d / "decimated.parquet"
+        write_s = 0.0
+        if source == "parquet":
+            src = d / "long_log.parquet"
+            t0 = time.perf_counter()
+            write_tiled_parquet(src, tiled_run_chunks(base, duration_s, chunk_rows, dt))
+            write_s = time.perf_counter() - t0
+            from .io import iter_log_chunks
+
+            chunks: Any = iter_log_chunks(src, chunk_rows=chunk_rows)
+        else:
+            chunks = tiled_run_chunks(base, duration_s, chunk_rows, dt)
+        del base
+        monitor = ConditionMonitor(strategy, params=p, decimate=decimate)
+        rss0 = peak_rss_mb()
+        t0 = time.perf_counter()
+        summary = run_monitor(chunks, monitor, out=out_path, on_chunk=on_chunk)
+        wall = time.perf_counter() - t0
+        peak = peak_rss_mb()
+    finally:
+        tmp.cleanup()
+    n = summary.samples
+    return LongLogResult(
+        strategy=strategy,
+        source=source,
+        samples=n,
+        simulated_s=n * dt,
+        wall_s=wall,
+        throughput_samples_per_s=n / wall,
+        realtime_factor=n * dt / wall,
+        peak_rss_mb=peak,
+        rss_before_mb=rss0,
+        output_rows=summary.output_rows,
+        decimate=int(decimate),
+        chunk_rows=int(chunk_rows),
+        final_condition=summary.final_condition,
+        events=summary.events,
+        parquet_write_s=write_s,
+        out=str(out_path) if out is not None else "",
+    )
