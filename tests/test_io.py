@@ -123,6 +123,12 @@ def test_mapping_and_units_from_header(tmp_path):
     np.testing.assert_allclose(df.position_m, log.position_m, rtol=1e-12)
     np.testing.assert_allclose(df.delta_p_pa, log.p_a_pa - log.p_b_pa, rtol=1e-12)
     assert df.attrs["columns"]["position_m"] == "x_enc (mm)"
+    assert df.attrs["ignored_columns"] == []
+    raw["spare"] = 1.0
+    raw.to_csv(path, index=False, float_format="%.17g", sep=";")
+    df2 = read_log(path, columns="t=time,omega_cmd=motor_cmd,position_m=x_enc,delta_p_pa=dP")
+    assert df2.attrs["ignored_columns"] == ["spare"]
+    pd.testing.assert_frame_equal(df2, df)
 
 
 def test_units_argument_rpm_bar_um(tmp_path):
@@ -218,6 +224,7 @@ def _bad_cases():
         ("backwards", lambda d: d.assign(t=np.r_[d.t[:11], d.t[9], d.t[12:]]), ["'t'", "backwards", "row 11"]),
         ("gap", lambda d: d.drop(index=[50, 51]).reset_index(drop=True), ["'t'", "irregular", "row 50"]),
         ("rate", lambda d: d.assign(t=d.t * 2), ["'t'", "sample rate 5000 Hz", "--resample"]),
+        ("time-in-ms", lambda d: d.assign(t=d.t * 1e3), ["'t'", "sample rate 10 Hz", "--units t=ms"]),
         ("pressure", setv("p_b_pa", 20, 2600 * 6894.76), ["'p_b_pa'", "2500 psi", "row 20"]),
         ("speed-rpm-as-rad", lambda d: d.assign(omega_cmd=d.omega_cmd * 60 / (2 * np.pi)), ["'omega_cmd'", "row 0"]),
         ("mm-as-m", lambda d: d.assign(position_m=d.position_m * 1e3), ["'position_m'", "spans", "stroke"]),

@@ -132,15 +132,25 @@ def test_cli_out_and_json_events_match_batch(csv_path, run_df, tmp_path, capsys,
     df = pd.read_parquet(out)
     np.testing.assert_allclose(df["t"], run_df.t[::10], rtol=0, atol=0)
     np.testing.assert_allclose(df[[f"mu_{c}" for c in range(1, 10)]], batch.mode_probabilities[::10], atol=1e-12)
+    est = ["est_position_m", "est_velocity_m_s", "est_acceleration_m_s2", "est_delta_p_pa"]
+    np.testing.assert_allclose(df[est], batch.state[::10], rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(df["condition"], run_df.condition[::10])
     assert [p.name for p in tmp_path.iterdir()] == ["probs.parquet"]
 
 
-def test_cli_stdin(csv_path, monkeypatch, capsys):
-    monkeypatch.setattr(sys, "stdin", io.StringIO(csv_path.read_text()))
-    rc, stdout, err = _cli(["monitor", "-", "--strategy", "imm-ekf", "--chunk", "1500"], capsys)
-    assert rc == 0
-    assert stdout.splitlines()[0].startswith("t=0.0000 s  - -> ")
-    assert "6000 samples" in err
+def test_cli_stdin_and_events_file(csv_path, monkeypatch, capsys, tmp_path):
+    events = tmp_path / "events.csv"
+    for _ in range(2):  # the second run appends
+        monkeypatch.setattr(sys, "stdin", io.StringIO(csv_path.read_text()))
+        rc, stdout, err = _cli(["monitor", "-", "--strategy", "imm-ekf", "--chunk", "1500", "--events", str(events)],
+                               capsys)  # fmt: skip
+        assert rc == 0
+        assert stdout.splitlines()[0].startswith("t=0.0000 s  - -> ")
+        assert "6000 samples" in err
+    ev = pd.read_csv(events)
+    n = len(stdout.splitlines())
+    assert len(ev) == 2 * n and list(ev.columns) == ["t", "sample", "from_condition", "to_condition", "probability"]
+    assert ev["sample"].iloc[0] == 0 and np.isnan(ev.from_condition.iloc[0]) and ev["sample"].iloc[n] == 0
 
 
 def test_cli_follow_growing_file(run_df, tmp_path, capsys, params):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -46,6 +47,9 @@ def register(sub: Any) -> None:
     p.add_argument("--out", metavar="FILE", default=None, help="Parquet file of decimated mode probabilities")
     p.add_argument("--row-group", type=int, default=65_536, metavar="ROWS",
                    help="rows per Parquet row group of --out (default 65536)")  # fmt: skip
+    p.add_argument("--events", metavar="FILE", default=None,
+                   help="also append each change as a CSV line (t,sample,from,to,probability) to FILE, flushed "
+                   "at once (a live log, not an atomic output)")  # fmt: skip
     p.add_argument("--follow", action="store_true", help="tail a growing CSV file (stop with Ctrl-C)")
     p.add_argument("--idle-timeout", type=float, default=None, metavar="S",
                    help="with --follow: stop after S seconds without new lines")  # fmt: skip
@@ -112,7 +116,22 @@ def run(args: argparse.Namespace) -> int:
         chunks = iter_log_chunks(src, args.chunk, min_samples=0, **common)
     names = {c.number: c.short for c in params.conditions}
 
+    events_fh = None
+    if args.events:
+        try:
+            new = not os.path.exists(args.events) or os.path.getsize(args.events) == 0
+            events_fh = open(args.events, "a", encoding="utf-8")
+        except OSError as exc:
+            raise EhafddError(f"--events {args.events}: cannot open: {exc.strerror}") from None
+        if new:
+            events_fh.write("t,sample,from_condition,to_condition,probability\n")
+            events_fh.flush()
+
     def on_event(ev: ChangeEvent) -> None:
+        if events_fh is not None:
+            frm = "" if ev.from_condition is None else str(ev.from_condition)
+            events_fh.write(f"{ev.t!r},{ev.sample},{frm},{ev.to_condition},{ev.probability!r}\n")
+            events_fh.flush()
         if args.json:
             sys.stdout.write(json.dumps(ev.to_dict()) + "\n")
         else:
@@ -135,6 +154,8 @@ def run(args: argparse.Namespace) -> int:
                               finalize_on_interrupt=args.follow, row_group_rows=args.row_group)  # fmt: skip
     finally:
         bar.close()
+        if events_fh is not None:
+            events_fh.close()
         if old is not None:
             signal.signal(signal.SIGTERM, old)
     wall = time.perf_counter() - t0

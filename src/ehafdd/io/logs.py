@@ -855,7 +855,8 @@ class _Validator:
                 raise self.fail(
                     "t",
                     f"sample rate {rate:.6g} Hz (median step {st.dt_ref:.6g} s) is far from the model's "
-                    f"{1 / self.T:.6g} Hz (T = {self.T:g} s); resample with --resample {1 / self.T:g}",
+                    f"{1 / self.T:.6g} Hz (T = {self.T:g} s); resample with --resample {1 / self.T:g}"
+                    + self._time_unit_hint(st.dt_ref),
                 )
         dev = np.abs(d - st.dt_ref) > self.jitter_tol * st.dt_ref
         if dev.any():
@@ -865,6 +866,12 @@ class _Validator:
                 f"irregular sampling: step {d[i]:.6g} s vs median {st.dt_ref:.6g} s at {_fmt_row(off + i + 1)}; "
                 f"resample with --resample {1 / self.T:g}",
             )
+
+    def _time_unit_hint(self, dt: float) -> str:
+        for unit, f in (("ms", 1e-3), ("us", 1e-6)):
+            if abs(dt * f - self.T) <= self.rate_tol * self.T:
+                return f" (or is t in {unit}? then give --units t={unit})"
+        return ""
 
     def _check_ranges(self, out: Mapping[str, NDArray[np.float64]], row0: int) -> None:
         lim = self.limits
@@ -1115,7 +1122,13 @@ def iter_log_chunks(
                     )
         val = opts.validator(name, mapping)
         if info is not None:
-            info.update(format=fmt, source=name, missing=val.st.missing, columns=dict(mapping.source_of))
+            info.update(
+                format=fmt,
+                source=name,
+                missing=val.st.missing,
+                columns=dict(mapping.source_of),
+                ignored_columns=[h for h in src.headers if h not in mapping.source_of.values()],
+            )
         wanted = [mapping.source_of[c] for c in CANONICAL_COLUMNS if c in mapping.source_of]
         for raw in src.chunks(wanted):
             if len(raw) == 0:
@@ -1195,8 +1208,9 @@ def read_log(
     pandas.DataFrame
         Columns ``t, omega_cmd, position_m, delta_p_pa`` (+ ``p_a_pa, p_b_pa`` and
         ``condition`` when present), float64 SI (condition int64).  ``attrs`` holds
-        ``source``, ``format``, ``columns`` (canonical -> source name), ``missing``
-        (NaN count per column) and ``resampled_hz``.
+        ``source``, ``format``, ``columns`` (canonical -> source name),
+        ``ignored_columns`` (source columns not used), ``missing`` (NaN count per
+        column) and ``resampled_hz``.
 
     Raises
     ------
@@ -1239,6 +1253,7 @@ def read_log(
         source=info.get("source"),
         format=info.get("format"),
         columns=info.get("columns", {}),
+        ignored_columns=info.get("ignored_columns", []),
         missing={k: v for k, v in info.get("missing", {}).items() if v},
         resampled_hz=parse_resample(resample),
     )
@@ -1326,12 +1341,10 @@ def iter_csv_follow(
         buf: list[str] = []
         first_buffered = 0.0
         done = False
-        line_no = len(header_lines)
         while not done:
             line = read_line()
             now = time.monotonic()
             if line:
-                line_no += 1
                 if line.strip():
                     if not buf:
                         first_buffered = now
@@ -1343,7 +1356,7 @@ def iter_csv_follow(
                 text = "".join(buf)
                 buf.clear()
                 src, _ = _csv_source(
-                    _stdio.StringIO(delim.join(names) + "\n" + text),
+                    _stdio.StringIO(header_lines[-1] + text),
                     name,
                     replace(opts.schema, delimiter=delim),
                     max(len(text), 1),

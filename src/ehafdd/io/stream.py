@@ -151,12 +151,15 @@ class ConditionMonitor:
         -------
         events : list of ChangeEvent
         decimated : pandas.DataFrame
-            Columns ``t, mu_<c>..., mu_smooth_<c>..., decision`` at the kept samples.
+            At the kept samples: ``t``, ``mu_<c>`` (mode probabilities, c = condition
+            number), ``mu_smooth_<c>`` (200-sample moving average), ``est_position_m``,
+            ``est_velocity_m_s``, ``est_acceleration_m_s2``, ``est_delta_p_pa``
+            (combined estimate, eq. 3-27), ``decision`` and, when the log has labels,
+            ``condition``.
         """
         n = len(chunk)
         if n == 0:
-            return [], self._frame(np.empty(0), np.empty((0, len(self.modes))), np.empty((0, len(self.modes))),
-                                   np.empty(0, dtype=np.int64))  # fmt: skip
+            raise DataError("empty chunk")
         om = chunk["omega_cmd"].to_numpy(dtype=float)
         x = chunk["position_m"].to_numpy(dtype=float)
         dp = chunk["delta_p_pa"].to_numpy(dtype=float)
@@ -169,7 +172,7 @@ class ConditionMonitor:
                 "run with --missing error to reject such logs"
             )
         meas = self.measurements.process(om, x, dp, t=t)
-        mu, _x = self.runner.process_measurements(meas.omega, meas.z(self.spec.kind))
+        mu, xhat = self.runner.process_measurements(meas.omega, meas.z(self.spec.kind))
         smooth = self.runner.smooth(mu)
         dec = _schmitt(np.ascontiguousarray(smooth), self._decision, self.hysteresis)
         prev = np.concatenate(([self._decision], dec[:-1]))
@@ -187,16 +190,17 @@ class ConditionMonitor:
         first = (-self.n_samples) % self.decimate
         keep = np.arange(first, n, self.decimate)
         self.n_samples += n
-        return events, self._frame(t[keep], mu[keep], smooth[keep], self.modes[dec[keep]])
-
-    def _frame(self, t: NDArray, mu: NDArray, smooth: NDArray, dec: NDArray) -> pd.DataFrame:
-        data: dict[str, Any] = {"t": t}
+        data: dict[str, Any] = {"t": t[keep]}
         for j, c in enumerate(self.modes):
-            data[f"mu_{c}"] = mu[:, j]
+            data[f"mu_{c}"] = mu[keep, j]
         for j, c in enumerate(self.modes):
-            data[f"mu_smooth_{c}"] = smooth[:, j]
-        data["decision"] = np.asarray(dec, dtype=np.int64)
-        return pd.DataFrame(data)
+            data[f"mu_smooth_{c}"] = smooth[keep, j]
+        for j, name in enumerate(("position_m", "velocity_m_s", "acceleration_m_s2", "delta_p_pa")):
+            data[f"est_{name}"] = xhat[keep, j]
+        data["decision"] = np.asarray(self.modes[dec[keep]], dtype=np.int64)
+        if "condition" in chunk.columns:
+            data["condition"] = chunk["condition"].to_numpy()[keep].astype(np.int64)
+        return events, pd.DataFrame(data)
 
 
 class ProbabilityWriter:
