@@ -289,15 +289,16 @@ def simulate(
     if plant == "rig":
         out = _run_rig(omega, leak, fric, rigp, dt, int(n_substeps), float(initial_position_m), progress)
         x, v, acc, pa, pb, wm, ql, qr, ff = (out[:, i].copy() for i in range(N_OUT))
+        dp = pa - pb
         rig_used: RigParams | None = rigp
     else:
-        x, v, acc, pa, pb, wm, ql, qr, ff = _run_lumped(sc, omega, cond, pars, rigp, float(initial_position_m))
+        x, v, acc, pa, pb, dp, wm, ql, qr, ff = _run_lumped(sc, omega, cond, pars, rigp, float(initial_position_m))
         rig_used = None
     xm, pam, pbm = apply_sensors(t, x, pa, pb, sens, seed)
     return SimulationResult(
         t=t, omega_cmd=omega, position_m=xm, p_a_pa=pam, p_b_pa=pbm, delta_p_pa=pam - pbm,
         velocity_m_s=v, acceleration_m_s2=acc, leak_volts=leak, friction_volts=fric, condition=cond,
-        position_true_m=x, p_a_true_pa=pa, p_b_true_pa=pb, delta_p_true_pa=pa - pb, omega_motor_rad_s=wm,
+        position_true_m=x, p_a_true_pa=pa, p_b_true_pa=pb, delta_p_true_pa=dp, omega_motor_rad_s=wm,
         leak_flow_m3_s=ql, relief_flow_m3_s=qr, friction_force_n=ff,
         scenario=sc.name, plant=plant, seed=int(seed), sample_rate_hz=sc.sample_rate_hz, rig=rig_used, sensors=sens,
     )  # fmt: skip
@@ -334,4 +335,4 @@ def _run_lumped(
     ql = lt * dp + np.sign(dp) * ql0
     fa1, fa2, fa3 = fr[:, 0], fr[:, 1], fr[:, 2]
     ff = fa2 * v + (fa1 * v * v + fa3) * np.sign(v)
-    return x, v, acc, pa, pb, omega.copy(), ql, np.zeros_like(x), ff
+    return x, v, acc, pa, pb, dp, omega.copy(), ql, np.zeros_like(x), ff

@@ -1,0 +1,287 @@
+"""Rig simulator: calibration against the thesis tables, conservation, relief, sensors, seeding."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ehafdd.errors import ParameterError, ScenarioError
+from ehafdd.model import simulate_lumped
+from ehafdd.plant import (
+    PSI,
+    RigParams,
+    SensorParams,
+    load_rig_params,
+    rig_params_to_toml,
+    rig_steady_state,
+    simulate,
+)
+from ehafdd.plant.calibration import (
+    TABLE_4_1,
+    TABLE_4_2,
+    TABLE_5_3,
+    table_4_1_residuals,
+    table_4_2_residuals,
+    table_5_3_residuals,
+)
+from ehafdd.scenarios import scenario_from_dict, steps_scenario
+from ehafdd.signals import differentiate, measurement_noise_cov
+
+
+def _const(speed: float, leak: float = 10.0, fric: float = 0.0, duration: float = 1.0, **input_kw):
+    inp = {"kind": "steps", "amplitude_rad_s": speed, "period_s": 1e3, **input_kw}
+    seg = [{"duration_s": duration, "leak_volts": leak, "friction_volts": fric}]
+    return scenario_from_dict({"input": inp, "segment": seg})
+
+
+# ------------------------------------------------------------------ calibration (thesis tables)
+
+
+def test_thesis_table_values_transcribed():
+    # spot checks of the transcription against the thesis text (Tables 4-1, 4-2, 5-3)
+    assert dict(TABLE_4_1)[1.75] == 0.0100 and dict(TABLE_4_1)[2] == 0.0201 and len(TABLE_4_1) == 17
+    assert dict(TABLE_4_2)[2.5] == 1.2525e6 and dict(TABLE_4_2)[2.3] == 0.841e6 and len(TABLE_4_2) == 13
+    assert TABLE_5_3[2][2:] == (4.462e6, 1.863e4, 551.0)
+
+
+def test_table_4_1_residuals_within_stated_tolerance():
+    """docs/calibration.md: |error| <= 1.1 mm/s down to 1.75 V, <= 2 mm/s at 1.7 and 1.65 V
+    (near stall), rms <= 0.8 mm/s over all 17 voltages."""
+    rows = table_4_1_residuals()
+    err = np.array([r["error_m_s"] for r in rows])
+    volts = np.array([r["leak_volts"] for r in rows])
+    assert np.all(np.abs(err[volts >= 1.75]) <= 1.1e-3), err * 1e3
+    assert np.all(np.abs(err[volts < 1.75]) <= 2.0e-3), err * 1e3
+    assert math.sqrt(np.mean(err**2)) <= 0.8e-3
+    # the named settings of Table 4-3 (minor 2 V, major 1.75 V) within 1 mm/s
+    by_v = {r["leak_volts"]: r for r in rows}
+    assert by_v[2.0]["velocity_rig_m_s"] == pytest.approx(0.0201, abs=1e-3)
+    assert by_v[1.75]["velocity_rig_m_s"] == pytest.approx(0.0100, abs=1e-3)
+
+
+def test_friction_choice_follows_table_5_3_not_table_4_2():
+    """Major friction (2.5 V) sits on the Table 5-3 parabola and is about twice Table 4-2."""
+    rows = {r["friction_volts"]: r for r in table_4_2_residuals()}
+    major = rows[2.5]
+    _, volts, a1, a2, a3 = TABLE_5_3[2]
+    v = major["velocity_rig_m_s"]
+    dp_53 = (a2 * v + a1 * v * v + a3) / 1.52e-3
+    assert major["delta_p_rig_pa"] == pytest.approx(dp_53, rel=0.03)
+    assert 1.8 < major["delta_p_rig_pa"] / 1.2525e6 < 2.2
+    # fitted part of Table 4-2 (<= 2.3 V) within 14 %, minor friction within 5 %
+    for fv, r in rows.items():
+        if fv <= 2.3:
+            assert abs(r["rel_error"]) < 0.14, (fv, r["rel_error"])
+    assert abs(rows[2.3]["rel_error"]) < 0.05
+
+
+def test_table_5_3_residuals():
+    """Rig dP within 7 % of the Table 5-3 parabolas from 42 rad/s up, within 17 % everywhere."""
+    for r in table_5_3_residuals():
+        tol = 0.07 if r["speed_rad_s"] > 40 else 0.17
+        assert abs(r["rel_error"]) < tol, r
+
+
+def test_leakage_offset_and_dead_zone_emerge():
+    rig = RigParams()
+    # the needle valve follows the square-root law: flow ratio at 4x the pressure is 2
+    q1, q4 = rig.leak_valve_flow(np.array([0.5e6, 2.0e6]), 1.75)
+    assert q4 / q1 == pytest.approx(2.0, rel=1e-3)
+    # dead zone: below the speed whose pump flow equals the leakage at the breakaway pressure
+    # F_c / A the piston hardly moves; the major-leakage dead zone is much wider than normal
+    dp_break = rig.seal_coulomb / rig.piston_area
+
+    def dead_speed(leak_v: float) -> float:
+        q = rig.pump_leakage_flow(dp_break) + rig.case_drain * dp_break + rig.leak_valve_flow(dp_break, leak_v)
+        return float(q / rig.pump_displacement)
+
+    w_n, w_maj = dead_speed(10.0), dead_speed(1.75)
+    assert w_maj > 5 * w_n
+    for w0 in (w_n, w_maj):
+        assert abs(rig_steady_state(0.8 * w0, 1.75 if w0 == w_maj else 10.0).velocity_m_s) < 2e-4
+        assert rig_steady_state(1.5 * w0, 1.75 if w0 == w_maj else 10.0).velocity_m_s > 1e-3
+
+
+def test_steady_state_symmetric_and_zero_at_rest():
+    a = rig_steady_state(80.0, 1.9, 2.3)
+    b = rig_steady_state(-80.0, 1.9, 2.3)
+    assert b.velocity_m_s == pytest.approx(-a.velocity_m_s, rel=1e-9)
+    assert b.delta_p_pa == pytest.approx(-a.delta_p_pa, rel=1e-9)
+    assert rig_steady_state(0.0, 2.0, 0.0).velocity_m_s == pytest.approx(0.0, abs=1e-12)
+
+
+# ------------------------------------------------------------------ conservation and limits
+
+
+@pytest.mark.parametrize(("leak", "fric"), [(2.0, 0.0), (1.75, 1.9)])
+def test_mass_balance_at_steady_state_of_the_time_simulation(leak, fric):
+    """Pump flow = A v + cross-port + needle valve + relief + (case drain - make-up) at the end
+    of a constant-speed run, to 1e-6 relative, and the run ends on the algebraic steady state."""
+    rig = RigParams()
+    run = simulate(_const(94.25, leak, fric, duration=1.5), noise=False)
+    v, pa, pb = run.velocity_m_s[-1], run.p_a_true_pa[-1], run.p_b_true_pa[-1]
+    dp = pa - pb
+    from ehafdd.plant._kernel import check_flow, relief_flow
+
+    p = rig.vector()
+    q_pump = rig.pump_displacement * run.omega_motor_rad_s[-1]
+    q_out = (
+        rig.piston_area * v
+        + float(rig.pump_leakage_flow(dp))
+        + float(rig.leak_valve_flow(dp, leak))
+        + relief_flow(dp, p)
+        + rig.case_drain * (pa - rig.accumulator_pressure)
+        - check_flow(pa, p)
+    )
+    assert abs(q_pump - q_out) / q_pump < 1e-6
+    ss = rig_steady_state(94.25, leak, fric)
+    assert v == pytest.approx(ss.velocity_m_s, rel=1e-6)
+    assert dp == pytest.approx(ss.delta_p_pa, rel=1e-6)
+    # low side held at the 40 psi accumulator floor (within the check-valve ramp width)
+    assert pb == pytest.approx(40 * PSI, abs=2e3)
+
+
+def test_relief_valve_caps_differential_pressure():
+    rig = RigParams()
+    # friction valve shut: the piston can hardly move, the relief valve carries the pump flow
+    run = simulate(_const(250.0, 10.0, 4.0, duration=0.4), noise=False)
+    dp = np.abs(run.delta_p_true_pa)
+    override = rig.pump_displacement * 250.0 / rig.relief_conductance + rig.relief_smoothing_pa
+    assert dp.max() <= rig.relief_pressure + override
+    assert dp.max() >= 0.99 * 3.447e6
+    assert override < 0.01 * 3.447e6  # cap within 1 % of 500 psi
+    assert run.relief_flow_m3_s[-1] > 0.5 * rig.pump_displacement * 250.0
+    ss = rig_steady_state(300.0, 10.0, 5.0)
+    assert 3.447e6 <= ss.delta_p_pa <= 3.447e6 * 1.01
+
+
+def test_motor_loop_bandwidth():
+    """Second-order speed loop: at omega_n the gain is 1 / (2 zeta) (analytic)."""
+    rig = RigParams()
+    inp = {"kind": "sine", "amplitude_rad_s": 50.0, "frequency_hz": rig.motor_bandwidth_hz}
+    sc = scenario_from_dict({"input": inp, "segment": [{"duration_s": 0.5}]})
+    run = simulate(sc, noise=False)
+    w = run.omega_motor_rad_s[2500:]
+    amp = 0.5 * (w.max() - w.min())
+    assert amp / 50.0 == pytest.approx(1.0 / (2 * rig.motor_damping), rel=0.01)
+
+
+def test_integrator_second_order_convergence():
+    """ROS2 is second order: halving the step divides the error by about 4 (reference: 32
+    sub-steps), through a violent transient (major friction -> major leakage at 0.3 s)."""
+    sc = steps_scenario([5, 3], segment_s=0.3)
+    ref = simulate(sc, noise=False, n_substeps=32).velocity_m_s
+    err = {n: np.abs(simulate(sc, noise=False, n_substeps=n).velocity_m_s - ref).max() for n in (2, 4)}
+    assert 2.5 < err[2] / err[4] < 5.5
+    assert err[2] < 5e-3 * np.abs(ref).max()
+
+
+def test_rig_is_not_the_filter_model(params):
+    """Major leakage: the rig follows Table 4-1 (10 mm/s), eq. 6-4 gives 12.6 mm/s (errata B2)."""
+    from ehafdd.model import steady_state
+
+    rig_v = rig_steady_state(94.25, 1.75, 0.0).velocity_m_s
+    lumped_v = steady_state(94.25, params.condition(3), params.actuator).velocity_m_s
+    assert rig_v == pytest.approx(0.0100, abs=1e-3)
+    assert lumped_v > rig_v + 2e-3
+
+
+# ------------------------------------------------------------------ sensors and seeding
+
+
+def test_eq_6_8_on_simulated_test1_matches_thesis_R():
+    run = simulate("test1", seed=0)
+    r_dp = measurement_noise_cov(run.delta_p_pa, run.t, 1.1, 1.9)[0, 0]
+    r_v = measurement_noise_cov(differentiate(run.position_m, 1e-4), run.t, 1.1, 1.9)[0, 0]
+    assert r_dp == pytest.approx(2.7254e9, rel=0.06)  # Section 6.1
+    assert r_v == pytest.approx(7.0198e-5, rel=0.06)
+    # encoder quantisation 1 um
+    k = run.position_m / 1e-6
+    assert np.allclose(k, np.round(k), atol=1e-6)
+
+
+def test_seeded_runs_bit_identical_and_seed_matters():
+    sc = steps_scenario([1, 8], segment_s=0.2)
+    sens = SensorParams(outlier_rate=1e-3, dropout_rate=1e-3, pressure_bias_fs=0.01, pressure_drift_pa_s=100.0)
+    a = simulate(sc, seed=7, sensors=sens).to_pandas()
+    b = simulate(sc, seed=7, sensors=sens).to_pandas()
+    c = simulate(sc, seed=8, sensors=sens).to_pandas()
+    for col in a.columns:
+        assert np.array_equal(a[col].to_numpy(), b[col].to_numpy()), col
+    assert not np.array_equal(a["delta_p_pa"].to_numpy(), c["delta_p_pa"].to_numpy())
+    assert np.array_equal(a["velocity_m_s"].to_numpy(), c["velocity_m_s"].to_numpy())  # noise only
+
+
+def test_sensor_imperfections():
+    sc = steps_scenario([1], segment_s=0.5)
+    base = simulate(sc, seed=3)
+    fs = 2500 * PSI
+    biased = simulate(sc, seed=3, sensors=SensorParams(pressure_bias_fs=0.01))
+    bias = biased.p_a_pa - base.p_a_pa
+    assert np.ptp(bias) < 1e-6 * fs and 0 < abs(bias[0]) <= 0.01 * fs
+    out = simulate(sc, seed=3, sensors=SensorParams(outlier_rate=0.01, outlier_scale=20.0))
+    jumps = np.abs(out.p_a_pa - base.p_a_pa) > 10 * base.sensors.pressure_noise_std_pa
+    assert 0.005 < jumps.mean() < 0.02
+    drop = simulate(sc, seed=3, sensors=SensorParams(dropout_rate=0.002, dropout_samples=50))
+    held = np.diff(drop.p_b_pa) == 0
+    assert held.mean() > 0.02
+    with pytest.raises(ParameterError, match="sensors.outlier_rate"):
+        SensorParams(outlier_rate=2.0)
+
+
+def test_ideal_sensors_equal_true_state():
+    run = simulate(steps_scenario([2], segment_s=0.2), noise=False)
+    assert np.array_equal(run.position_m, run.position_true_m)
+    assert np.array_equal(run.delta_p_pa, run.delta_p_true_pa)
+
+
+# ------------------------------------------------------------------ lumped plant, params, result
+
+
+def test_lumped_plant_is_eq_6_4(params):
+    sc = steps_scenario([1, 5, 9], segment_s=0.2)
+    run = simulate(sc, plant="lumped", noise=False)
+    coeffs = params.mode_array()[run.condition - 1]
+    x = simulate_lumped(sc.omega_cmd(), coeffs, params.actuator)
+    assert np.array_equal(run.position_true_m, x[:, 0])
+    assert np.array_equal(run.velocity_m_s, x[:, 1])
+    assert np.array_equal(run.delta_p_true_pa, x[:, 3])
+    with pytest.raises(ScenarioError, match=r"segment\[0\]"):
+        simulate(_const(90.0, 1.8, 0.0, duration=0.1), plant="lumped")
+
+
+def test_rig_params_round_trip_and_validation(tmp_path):
+    rig = RigParams().replace(seal_coulomb=400.0)
+    path = tmp_path / "rig.toml"
+    path.write_text(rig_params_to_toml(rig))
+    assert load_rig_params(path) == rig
+    path.write_text("[rig]\nseal_colomb = 3\n")
+    with pytest.raises(ParameterError, match="rig.seal_colomb"):
+        load_rig_params(path)
+    with pytest.raises(ParameterError, match="rig.mass"):
+        RigParams(mass=-1.0)
+
+
+def test_scenario_rig_overrides_apply():
+    sc = _const(94.25, 10.0, 0.0, duration=0.6).replace(rig={"pump_displacement": 2 * 5.57e-7})
+    run = simulate(sc, noise=False)
+    ss = rig_steady_state(94.25, 10.0, 0.0, RigParams(pump_displacement=2 * 5.57e-7))
+    assert run.velocity_m_s[-1] == pytest.approx(ss.velocity_m_s, rel=1e-4)
+
+
+def test_result_columns_and_plot(tmp_path):
+    run = simulate(steps_scenario([1, 2], segment_s=0.1), seed=1)
+    df = run.to_pandas()
+    assert list(df.columns[:11]) == [
+        "t", "omega_cmd", "position_m", "p_a_pa", "p_b_pa", "delta_p_pa", "velocity_m_s",
+        "acceleration_m_s2", "leak_volts", "friction_volts", "condition",
+    ]  # fmt: skip
+    assert df["condition"].tolist()[:1000] == [1] * 1000 and df["condition"].iloc[-1] == 2
+    # true acceleration is the derivative of the true velocity
+    acc_fd = np.gradient(run.velocity_m_s, 1e-4)
+    assert np.abs(acc_fd - run.acceleration_m_s2)[10:-10].max() < 0.02 * np.abs(run.acceleration_m_s2).max()
+    png = tmp_path / "run.png"
+    run.plot(str(png))
+    assert png.stat().st_size > 10000
