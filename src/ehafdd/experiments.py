@@ -140,6 +140,9 @@ class ReproduceConfig:
         Decimation of the time series kept for plots (first seed only).
     fast : bool
         Use the compiled IMM fast path.
+    interacting : bool
+        Interacting bank (IMM, the thesis) or independent mode filters with a Markov
+        prior on the mode probabilities only (GUIDE section 4 pitfall).
     """
 
     tests: tuple[str, ...] = TESTS
@@ -156,6 +159,7 @@ class ReproduceConfig:
     hysteresis: float = 0.1
     trace_step: int = 10
     fast: bool = True
+    interacting: bool = True
 
     def __post_init__(self) -> None:
         bad = [t for t in self.tests if t not in TESTS]
@@ -338,7 +342,7 @@ def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: boo
     from .measurements import measurements_from_run
 
     t0 = time.perf_counter()
-    res = diagnose(run, strategy, params=params, filtered=filtered, fast=cfg.fast)
+    res = diagnose(run, strategy, params=params, filtered=filtered, fast=cfg.fast, interacting=cfg.interacting)
     dt = time.perf_counter() - t0
     meas = measurements_from_run(run, filtered=filtered)
     return _Scored(
@@ -655,6 +659,7 @@ def reproduce(
         "settle_s": cfg.settle_s,
         "hysteresis": cfg.hysteresis,
         "fast": cfg.fast,
+        "bank": "interacting (IMM)" if cfg.interacting else "non-interacting",
         "wall_time_s": time.perf_counter() - t_start,
     }
     # meta first in the JSON

@@ -52,6 +52,12 @@ def register(sub: Any) -> None:
         metavar="LIST",
         help="comma-separated subset of imm-ekf, imm-svsf-fbl, imm-svsf-vbl",
     )
+    p.add_argument(
+        "--bank",
+        choices=["imm", "independent"],
+        default="imm",
+        help="interacting IMM (thesis, default) or independent mode filters with a Markov prior",
+    )
     p.add_argument("--reference", action="store_true", help="use the NumPy reference IMM instead of the fast path")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary JSON on stdout")
@@ -78,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
         params=get_params(args) if args.params else None,
         strategies=strategies,
         fast=not args.reference,
+        interacting=args.bank == "imm",
     )
     show = not args.quiet and sys.stderr.isatty()
     t0 = time.perf_counter()
