@@ -59,3 +59,30 @@ def test_linearity_flags_a_saturating_system(rng):
         sat[f"{amp}"] = _run(u, np.clip(0.01 * signal.lfilter(b, a, u - 5), -0.015, 0.015))
     assert linearity(lin).linear
     assert not linearity(sat).linear
+
+
+@pytest.mark.parametrize("number", [1, 2])
+def test_lumped_etfe_matches_linearised_model_bandwidth(params, number):
+    """ETFE of the lumped plant vs the analytic linearisation of eq. (6-4) about 5 V.
+
+    Linearising the x3 row about the steady velocity v gives
+    v'' + c v' + k v = (A beta / (M V0)) Dp omega with
+    c = a2/M + beta Lt/V0 + 2 a1 |v|/M and k = ((A^2 + a2 Lt) + 2 Lt a1 |v|) beta / (M V0).
+    """
+    from ehafdd.identify.experiments import chirp_scenarios, run_scenarios
+    from ehafdd.model import steady_state
+
+    a = params.actuator
+    c = params.condition(number)
+    run = run_scenarios(chirp_scenarios(params, number, 5.0, 0.3, duration_s=40), params, "lumped", lumped_noise=False)[
+        0
+    ]
+    bw = frequency_response(run).bandwidth_hz()
+    v = steady_state(5.0 * RAD_S_PER_VOLT, c, a).velocity_m_s
+    f, Lt, b = c.friction, c.leakage.coefficient, a.bulk_modulus
+    M, V0, A = a.mass, a.chamber_volume, a.piston_area
+    cc = f.a2 / M + b * Lt / V0 + 2 * f.a1 * abs(v) / M
+    k = (A * A + f.a2 * Lt + 2 * Lt * f.a1 * abs(v)) * b / (M * V0)
+    w, h = signal.freqs([k], [1.0, cc, k], worN=2 * np.pi * np.logspace(-1, 3, 20000))
+    ref = w[np.argmax(np.abs(h) < np.abs(h[0]) / np.sqrt(2))] / (2 * np.pi)
+    assert bw == pytest.approx(ref, rel=0.06)

@@ -96,6 +96,13 @@ def register(sub: Any) -> None:
         if name in ("leakage", "friction"):
             p.add_argument("--level", default=None, help="level name of the logged data (default: from valve columns)")
             p.add_argument("--trials", type=int, default=1, help="repeated simulated runs per level")
+            p.add_argument(
+                "--segment-s",
+                type=float,
+                default=None,
+                metavar="S",
+                help="logs without valve columns: the protocol's constant-setting duration",
+            )
         if name in ("leakage", "friction", "bulk-modulus"):
             p.add_argument(
                 "--write", metavar="TOML", default=None, help="write a parameter file with the fitted values"
@@ -172,7 +179,7 @@ def _write_params(
 
 
 def _levels_of(runs: list[pd.DataFrame], params: EHAParams, kind: str, level: str | None) -> dict[str, list]:
-    """Group runs by level: --level, else by the valve column matching a level's valve_volts."""
+    """Group runs by level: --level, else by the valve column (or the condition column) of each run."""
     levels = params.leakage if kind == "leakage" else params.friction
     col = "leak_volts" if kind == "leakage" else "friction_volts"
     if level is not None:
@@ -181,12 +188,17 @@ def _levels_of(runs: list[pd.DataFrame], params: EHAParams, kind: str, level: st
         return {level: runs}
     out: dict[str, list] = {}
     for r in runs:
-        if col not in r.columns:
-            raise DataError(f"run has no '{col}' column; give --level")
-        v = float(np.median(r[col].to_numpy()))
-        match = [n for n, lv in levels.items() if abs(lv.valve_volts - v) < 1e-6]
-        if not match:
-            raise DataError(f"{col} = {v:g} V matches no {kind} level; give --level")
+        if col in r.columns:
+            v = float(np.median(r[col].to_numpy()))
+            match = [n for n, lv in levels.items() if abs(lv.valve_volts - v) < 1e-6]
+            if not match:
+                raise DataError(f"{col} = {v:g} V matches no {kind} level; give --level")
+        elif "condition" in r.columns:
+            n = int(np.median(r["condition"].to_numpy()))
+            c = params.condition(n)
+            match = [c.leakage.name if kind == "leakage" else c.friction.name]
+        else:
+            raise DataError(f"run has neither '{col}' nor 'condition' column; give --level")
         out.setdefault(match[0], []).append(r)
     return out
 
@@ -210,7 +222,7 @@ def _leakage(args: argparse.Namespace, params: EHAParams) -> tuple[dict[str, Any
         raise EhafddError("no data: give log files or --simulate")
     fits = {}
     for name, runs in groups.items():
-        pts = pd.concat([steady_windows(r, settle_s=1.5) for r in runs], ignore_index=True)
+        pts = pd.concat([steady_windows(r, settle_s=1.5, segment_s=args.segment_s) for r in runs], ignore_index=True)
         fits[name] = fit_leakage(pts, params.actuator, level=name)
     out = {
         "procedure": "leakage",
@@ -242,7 +254,7 @@ def _friction(args: argparse.Namespace, params: EHAParams) -> tuple[dict[str, An
         raise EhafddError("no data: give log files or --simulate")
     fits = {}
     for name, runs in groups.items():
-        pts = pd.concat([steady_windows(r, settle_s=1.5) for r in runs], ignore_index=True)
+        pts = pd.concat([steady_windows(r, settle_s=1.5, segment_s=args.segment_s) for r in runs], ignore_index=True)
         fits[name] = fit_friction(pts, params.actuator, level=name)
     out = {
         "procedure": "friction",
@@ -317,8 +329,8 @@ def run(args: argparse.Namespace) -> int:
             )
         else:
             runs = _runs(args, params, [])
-        res = dead_zone(runs, velocity_tol_m_s=args.velocity_tol)
-        out = {"procedure": "dead-zone", "condition": args.condition, **res.to_dict()}
+        dz = dead_zone(runs, velocity_tol_m_s=args.velocity_tol)
+        out = {"procedure": "dead-zone", "condition": args.condition, **dz.to_dict()}
         if args.plot:
             import matplotlib.pyplot as plt
 
@@ -329,7 +341,7 @@ def run(args: argparse.Namespace) -> int:
             ax.plot(r["omega_cmd"] / RAD_S_PER_VOLT, velocity_of(r, 0.02) * 1e3, lw=0.6)
             ax.set_xlabel("input [V]")
             ax.set_ylabel("velocity [mm/s]")
-            ax.set_title(f"dead-zone, condition {args.condition}: {res.dead_zone_v:.3f} V")
+            ax.set_title(f"dead-zone, condition {args.condition}: {dz.dead_zone_v:.3f} V")
     elif proc == "steady-gain":
         from ..identify.experiments import steady_gain_scenarios
         from ..identify.runs import steady_windows
@@ -338,17 +350,17 @@ def run(args: argparse.Namespace) -> int:
         _check_condition(params, args.condition)
         runs = _runs(args, params, steady_gain_scenarios(params, args.condition))
         pts = pd.concat([steady_windows(r, settle_s=2.0) for r in runs], ignore_index=True)
-        res = steady_gain(pts)
-        out = {"procedure": "steady-gain", "condition": args.condition, **res.to_dict()}
+        sg = steady_gain(pts)
+        out = {"procedure": "steady-gain", "condition": args.condition, **sg.to_dict()}
         if args.plot:
             import matplotlib.pyplot as plt
 
             fig, ax = plt.subplots(figsize=(7, 4))
-            d = res.points
+            d = sg.points
             ax.plot(d["volts"], d["velocity_m_s"] * 1e3, "o")
-            lo_v, hi_v = res.linear_region_v
+            lo_v, hi_v = sg.linear_region_v
             vv = np.linspace(lo_v, hi_v, 50)
-            ax.plot(vv, res.gain_m_s_per_v * (vv - res.offset_v) * 1e3, "-")
+            ax.plot(vv, sg.gain_m_s_per_v * (vv - sg.offset_v) * 1e3, "-")
             ax.set_xlabel("input [V]")
             ax.set_ylabel("steady velocity [mm/s]")
     elif proc == "frequency-response":
@@ -385,10 +397,10 @@ def run(args: argparse.Namespace) -> int:
             scs = [chirp_scenarios(params, args.condition, m, a, f1_hz=f1)[0] for _, m, a in sets]
             runs = _runs(args, params, scs)
             labels = [s[0] for s in sets]
-        res = linearity(list(zip(labels, runs, strict=True)))
-        out = {"procedure": "linearity", "condition": args.condition, "test": args.test, **res.to_dict()}
+        lin = linearity(list(zip(labels, runs, strict=True)))
+        out = {"procedure": "linearity", "condition": args.condition, "test": args.test, **lin.to_dict()}
         if args.plot:
-            fig = res.plot()
+            fig = lin.plot()
     elif proc == "order":
         from ..identify.experiments import TABLE_5_9_OPERATING_POINT_V, prbs_scenarios, step_scenarios
         from ..identify.parametric import PRBS_DESIGN, impulse_from_step, order_test, preprocess
@@ -406,10 +418,10 @@ def run(args: argparse.Namespace) -> int:
         t_step = 0.5 * float(step_run["t"].iloc[-1])
         h = impulse_from_step(step_run, amp, t_step=t_step, smooth_s=None, duration_s=0.45)
         data = preprocess(prbs_run, cutoff_hz=1.1 * fmax)
-        res = order_test(data, h)
-        out = {"procedure": "order", "condition": args.condition, **res.to_dict()}
+        ot = order_test(data, h)
+        out = {"procedure": "order", "condition": args.condition, **ot.to_dict()}
         if args.plot:
-            fig = res.plot()
+            fig = ot.plot()
     elif proc == "prbs":
         from ..identify.parametric import prbs_design
 

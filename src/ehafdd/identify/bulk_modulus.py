@@ -134,7 +134,7 @@ def augmented_transition(
 ) -> NDArray[np.float64]:
     """f of eqs. (5-20)..(5-23) for one augmented state ``[x, v, a, beta]``; ``u`` [m^3/s] of eq. (5-19)."""
     T = actuator.sample_time if dt is None else dt
-    return _f(np.asarray(x, dtype=float), float(u), *_cond_args(condition, actuator), T)
+    return _f(np.asarray(x, dtype=float), float(u), *_cond_args(condition, actuator), T)  # type: ignore[call-arg]
 
 
 def augmented_jacobian(
@@ -142,7 +142,7 @@ def augmented_jacobian(
 ) -> NDArray[np.float64]:
     """Jacobian of eq. (5-25) (with errata A10) at one augmented state."""
     T = actuator.sample_time if dt is None else dt
-    return _jac(np.asarray(x, dtype=float), float(u), *_cond_args(condition, actuator), T)
+    return _jac(np.asarray(x, dtype=float), float(u), *_cond_args(condition, actuator), T)  # type: ignore[call-arg]
 
 
 def observability_rank(F: NDArray[np.float64], scales: ArrayLike, rtol: float = 1e-10) -> int:
@@ -322,7 +322,7 @@ def estimate_bulk_modulus(
     P0 = np.diag([measurement_noise_var, 1e-8, 1e-6, sb * sb])
     x0 = np.array([y[0], 0.0, 0.0, float(initial_beta)])
     args = _cond_args(condition, actuator)
-    xs, Ps, _ = _ekf(y, u, x0, P0, Q, float(measurement_noise_var), *args, T)
+    xs, Ps, _ = _ekf(y, u, x0, P0, Q, float(measurement_noise_var), *args, T)  # type: ignore[call-arg]
     if not np.all(np.isfinite(xs)):
         raise DataError("bulk-modulus EKF diverged (non-finite estimate); check the condition and input")
     t = run["t"].to_numpy(dtype=float)
@@ -334,7 +334,13 @@ def estimate_bulk_modulus(
     rms = np.sqrt(np.mean(xs[:, :3] ** 2, axis=0)) + 1e-30
     idx = np.arange(0, y.size, max(1, int(rank_every)))
     ranks = np.array(
-        [observability_rank(_jac(xs[k], u[k], *args, T), np.concatenate([rms, [max(abs(beta[k]), 1.0)]])) for k in idx]
+        [
+            observability_rank(
+                _jac(xs[k], u[k], *args, T),  # type: ignore[call-arg]
+                np.concatenate([rms, [max(abs(beta[k]), 1.0)]]),
+            )
+            for k in idx
+        ]
     )
     return BulkModulusResult(
         bulk_modulus_pa=final,

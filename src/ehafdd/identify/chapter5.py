@@ -105,18 +105,18 @@ def chapter5_tables(
     for name, fr in params.friction.items():
         runs = run_scenarios(friction_scenarios(params, fr.valve_volts), params, plant, seed=seed)
         pts = pd.concat([steady_windows(r, settle_s=1.5) for r in runs], ignore_index=True)
-        f = fit_friction(pts, params.actuator, name)
-        th = THESIS["5-3"].get(name, (np.nan,) * 3)
+        ff = fit_friction(pts, params.actuator, name)
+        th3 = THESIS["5-3"].get(name, (np.nan,) * 3)
         rows.append(
             {
                 "level": name,
-                "a1": f.a1,
-                "thesis_a1": th[0],
-                "a2": f.a2,
-                "thesis_a2": th[1],
-                "a3": f.a3,
-                "thesis_a3": th[2],
-                "r2": f.r2,
+                "a1": ff.a1,
+                "thesis_a1": th3[0],
+                "a2": ff.a2,
+                "thesis_a2": th3[1],
+                "a3": ff.a3,
+                "thesis_a3": th3[2],
+                "r2": ff.r2,
             }
         )
     out["friction"] = pd.DataFrame(rows)
@@ -146,8 +146,8 @@ def chapter5_tables(
             linear_region_v=f"{g.linear_region_v[0]:g}-{g.linear_region_v[1]:g}",
             thesis_region_v=f"{lo}-{hi}",
         )
-        fr = frequency_response(run_scenarios(chirp_scenarios(params, n), params, plant, seed=seed)[0])
-        row.update(bandwidth_hz=fr.bandwidth_hz(), thesis_bandwidth_hz=THESIS["5-8"][n])
+        resp = frequency_response(run_scenarios(chirp_scenarios(params, n), params, plant, seed=seed)[0])
+        row.update(bandwidth_hz=resp.bandwidth_hz(), thesis_bandwidth_hz=THESIS["5-8"][n])
         ident = run_scenarios(prbs_scenarios(params, n), params, plant, seed=seed)[0]
         val = run_scenarios(prbs_scenarios(params, n, validation=True, seed=5), params, plant, seed=seed + 1)[0]
         d_id = preprocess(ident, cutoff_hz=1.1 * PRBS_DESIGN[n][2])

@@ -492,7 +492,7 @@ class OEModel:
     @property
     def poles(self) -> NDArray[np.complex128]:
         """Roots of F in z."""
-        return np.roots(self.f)
+        return np.asarray(np.roots(self.f), dtype=complex)
 
     @property
     def stable(self) -> bool:

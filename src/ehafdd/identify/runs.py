@@ -203,13 +203,27 @@ def lumped_run(
     return df
 
 
-def run_segments(df: pd.DataFrame, keys: Sequence[str] = ("omega_cmd", "leak_volts", "friction_volts")) -> NDArray:
-    """Segment labels (T,): a new segment starts wherever any of ``keys`` (those present) changes."""
+def run_segments(
+    df: pd.DataFrame,
+    keys: Sequence[str] = ("omega_cmd", "leak_volts", "friction_volts"),
+    segment_s: float | None = None,
+) -> NDArray:
+    """Segment labels (T,): a new segment starts wherever any of ``keys`` (those present) changes
+    and, with ``segment_s``, also every ``segment_s`` seconds from the start (for logs that do not
+    record the valve commands but follow a fixed-duration protocol)."""
     present = [k for k in keys if k in df.columns]
-    if not present:
+    if not present and segment_s is None:
         raise DataError("run: none of the segment columns " + ", ".join(keys) + " present")
-    vals = df[present].to_numpy(dtype=float)
-    change = np.any(vals[1:] != vals[:-1], axis=1)
+    change = np.zeros(len(df) - 1, dtype=bool)
+    if present:
+        vals = df[present].to_numpy(dtype=float)
+        change |= np.any(vals[1:] != vals[:-1], axis=1)
+    if segment_s is not None:
+        if segment_s <= 0:
+            raise DataError(f"segment_s must be > 0, got {segment_s}")
+        t = df["t"].to_numpy(dtype=float)
+        block = np.floor((t - t[0]) / segment_s + 1e-9)
+        change |= block[1:] != block[:-1]
     return np.concatenate([[0], np.cumsum(change)])
 
 
@@ -221,6 +235,7 @@ def steady_windows(
     ripple_window_s: float = 0.01,
     ripple_rel: float = 0.05,
     ripple_abs_pa: float = 2e4,
+    segment_s: float | None = None,
 ) -> pd.DataFrame:
     """Steady operating points of a run made of constant-input segments.
 
@@ -232,7 +247,8 @@ def steady_windows(
     A point is marked ``steady`` when the standard deviation of its pressure, moving-averaged
     over ``ripple_window_s`` (which removes sensor noise), is below
     ``ripple_rel * |dP| + ripple_abs_pa``: this rejects limit cycles, e.g. the stick-slip of
-    the minor-friction lumped model (a2 < 0) at 15.58 rad/s.
+    the minor-friction lumped model (a2 < 0) at 15.58 rad/s.  ``segment_s`` adds fixed-length
+    segment boundaries (see :func:`run_segments`).
 
     Returns
     -------
@@ -241,7 +257,7 @@ def steady_windows(
         delta_p_std_pa, delta_p_ripple_pa, steady, t_start, t_stop`` and the valve columns when present.
     """
     require_columns(df, ["t", "omega_cmd", "position_m", "delta_p_pa"])
-    seg = run_segments(df, keys)
+    seg = run_segments(df, keys, segment_s)
     t = df["t"].to_numpy(dtype=float)
     x = df["position_m"].to_numpy(dtype=float)
     dp = df["delta_p_pa"].to_numpy(dtype=float)
