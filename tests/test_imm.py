@@ -213,10 +213,16 @@ def test_non_interacting_bank_runs_independent_filters(params):
     assert not np.allclose(imm.X, bank.X)  # mixing does change the mode states
 
 
+@pytest.fixture(scope="module")
+def ten_seconds(params):
+    """10 s of lumped-plant data through all nine conditions."""
+    return _run(params, 10.0, switch_s=10 / 9)
+
+
 @pytest.mark.parametrize("strategy", ["imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"])
 @pytest.mark.parametrize("filtered", [False, True])
-def test_ten_seconds_of_thesis_settings_no_warning_and_spd(params, strategy, filtered):
-    run = _run(params, 10.0, switch_s=10 / 9)
+def test_ten_seconds_of_thesis_settings_no_warning_and_spd(params, ten_seconds, strategy, filtered):
+    run = ten_seconds
     meas = measurements_from_run(run, filtered=filtered)
     spec = BankSpec(strategy, params, filtered=filtered)
     z = meas.z(spec.kind)

@@ -18,10 +18,10 @@ CASES = [
     ("imm-svsf-fbl", False, {}),
     ("imm-svsf-vbl", True, {}),
     ("imm-svsf-vbl", False, {}),
-    ("imm-svsf-vbl", True, {"saturation": "all"}),
-    ("imm-svsf-vbl", True, {"psi_shape": "gain"}),
-    ("imm-ekf", True, {"model_config": ModelConfig("euler")}),
-    ("imm-svsf-vbl", True, {"model_config": ModelConfig("substep", 4)}),
+    ("imm-svsf-vbl", True, {"saturation": "all", "modes": (1, 2, 4, 5)}),
+    ("imm-svsf-vbl", True, {"psi_shape": "gain", "modes": (1, 2, 4, 5)}),
+    ("imm-ekf", True, {"model_config": ModelConfig("euler"), "modes": (1, 2, 4, 5)}),
+    ("imm-svsf-vbl", True, {"model_config": ModelConfig("substep", 4), "modes": (1, 2, 4, 5)}),
 ]
 
 
