@@ -126,7 +126,7 @@ def _parabola(a1: float, a2: float, a3: float, v: NDArray[np.float64]) -> NDArra
     return a2 * v + (a1 * v * v + a3) * np.sign(v)
 
 
-def table_5_3_residuals(rig: RigParams | None = None) -> list[dict[str, float]]:
+def table_5_3_residuals(rig: RigParams | None = None) -> list[dict[str, Any]]:
     """Rig steady dP over the friction-experiment speeds vs the Table 5-3 parabola at the
     rig's own steady velocity (the comparison of Figure 5-2)."""
     rig = RigParams() if rig is None else rig
@@ -448,15 +448,15 @@ def figures(folder: str, rig: RigParams | None = None) -> list[str]:
     plt.close(fig)
     paths.append(p)
     # Table 4-2
-    fv = np.linspace(0.0, 2.75, 200)
-    dp = [rig_steady_state(SPEED_900_RPM, 10.0, u, rig).delta_p_pa / 1e6 for u in fv]
+    fvs = np.linspace(0.0, 2.75, 200)
+    dp = [rig_steady_state(SPEED_900_RPM, 10.0, float(u), rig).delta_p_pa / 1e6 for u in fvs]
     fig, a = plt.subplots(figsize=(6.5, 4.2), constrained_layout=True)
-    a.plot(fv, dp, label="rig simulator (Table 5-3 choice)")
+    a.plot(fvs, dp, label="rig simulator (Table 5-3 choice)")
     a.plot([r[0] for r in TABLE_4_2], [r[1] / 1e6 for r in TABLE_4_2], "o", label="Table 4-2")
-    for _, volts, a1, a2, a3 in TABLE_5_3:
-        ss = rig_steady_state(SPEED_900_RPM, 10.0, volts, rig)
-        a.plot(volts, float(_parabola(a1, a2, a3, np.array(ss.velocity_m_s))) / rig.piston_area / 1e6, "s",
-               color="C3", label="Table 5-3 at the rig velocity" if volts == 0 else None)  # fmt: skip
+    for _, fv, a1, a2, a3 in TABLE_5_3:
+        s0 = rig_steady_state(SPEED_900_RPM, 10.0, fv, rig)
+        a.plot(fv, float(_parabola(a1, a2, a3, np.array(s0.velocity_m_s))) / rig.piston_area / 1e6, "s",
+               color="C3", label="Table 5-3 at the rig velocity" if fv == 0 else None)  # fmt: skip
     a.axhline(rig.relief_pressure / 1e6, ls="--", color="0.5", label="relief 3.447 MPa")
     a.set_xlabel("friction valve command [V]")
     a.set_ylabel("steady dP at 94.25 rad/s [MPa]")
@@ -468,10 +468,10 @@ def figures(folder: str, rig: RigParams | None = None) -> list[str]:
     paths.append(p)
     # Table 5-3
     fig, a = plt.subplots(figsize=(6.5, 4.2), constrained_layout=True)
-    for i, (name, volts, a1, a2, a3) in enumerate(TABLE_5_3):
-        ss = [rig_steady_state(w, 10.0, volts, rig) for w in np.linspace(5, 115, 40)]
-        vv = np.array([s.velocity_m_s for s in ss])
-        a.plot(vv * 1e3, [s.delta_p_pa / 1e6 for s in ss], color=f"C{i}", label=f"rig, {name} ({volts:g} V)")
+    for i, (name, fv, a1, a2, a3) in enumerate(TABLE_5_3):
+        sss = [rig_steady_state(float(w), 10.0, fv, rig) for w in np.linspace(5, 115, 40)]
+        vv = np.array([s.velocity_m_s for s in sss])
+        a.plot(vv * 1e3, [s.delta_p_pa / 1e6 for s in sss], color=f"C{i}", label=f"rig, {name} ({fv:g} V)")
         vg = np.linspace(0.002, vv.max(), 50)
         a.plot(vg * 1e3, _parabola(a1, a2, a3, vg) / rig.piston_area / 1e6, "--", color=f"C{i}",
                label=f"Table 5-3 {name}")  # fmt: skip
