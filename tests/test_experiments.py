@@ -159,3 +159,18 @@ def test_full_reproduction(tmp_path: Path) -> None:
                 cm = np.asarray(s[test][meas][strat]["confusion"], dtype=float)
                 np.testing.assert_allclose(cm.sum(axis=0), 1.0, atol=1e-9)
     assert np.asarray(s["test3"]["filtered"]["imm-svsf-vbl"]["mode_probability_mean_by_segment"]).shape == (13, 9)
+
+
+def test_steady_correct_probability_leaves_out_reversals() -> None:
+    # 20 samples at 10 ms, condition 1 throughout, input reversing at sample 10; the correct
+    # mode has 0.2 for 50 ms after the start and after the reversal, 1.0 elsewhere.
+    T = 20
+    lab = np.ones(T, int)
+    p1 = np.where((np.arange(T) % 10) < 5, 0.2, 1.0)
+    P = np.column_stack([p1, 1 - p1])
+    omega = np.where(np.arange(T) < 10, 100.0, -100.0)
+    x = np.zeros((T, 4))
+    s = ex._Scored(P, P, x, x, lab, np.arange(T) * 0.01, x, 0.1, omega)
+    out = ex._score_runs([s], ex.ReproduceConfig(steady_window_s=0.05), include_start=False)
+    assert out["mean_correct_probability"] == pytest.approx(0.6)
+    assert out["mean_correct_probability_steady"] == pytest.approx(1.0)

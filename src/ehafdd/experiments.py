@@ -53,6 +53,8 @@ Summary schema (``summary.json``)
 "test2": {...same...}, "test3": {"filtered"|"unfiltered": {strategy: test3-entry}}}``
 where an entry holds ``confusion`` (9x9, MC mean), ``confusion_std``,
 ``correct_mode_probability`` (9), ``mean_correct_probability`` (+ ``_std``),
+``correct_mode_probability_steady`` / ``mean_correct_probability_steady`` (the same
+leaving out ``steady_window_s`` after every change and input reversal),
 ``accuracy`` (+ ``_std``), ``accuracy_hysteresis``, ``rmse`` / ``rmse_std`` /
 ``rmse_true`` ({state: value}), ``detection_delay_s`` and ``isolation_delay_s`` (per
 change, MC mean), ``switches``, ``false_alarm_rate``, ``dx`` (DX-benchmark metrics),
@@ -136,6 +138,9 @@ class ReproduceConfig:
         Transient excluded from the steady normal-running false-alarm rate [s].
     hysteresis : float
         Probability margin of the hysteresis decision accuracy.
+    steady_window_s : float
+        Window after each condition change or input reversal left out of the
+        "steady" correct-mode probability [s].
     trace_step : int
         Decimation of the time series kept for plots (first seed only).
     fast : bool
@@ -158,6 +163,7 @@ class ReproduceConfig:
     settle_s: float = 0.1
     hysteresis: float = 0.1
     trace_step: int = 10
+    steady_window_s: float = 0.2
     fast: bool = True
     interacting: bool = True
 
@@ -335,6 +341,19 @@ class _Scored:
     t: NDArray[np.float64]
     truth: NDArray[np.float64] | None
     runtime_s: float
+    omega: NDArray[np.float64] | None = None
+
+
+def _steady_after_events(s: _Scored, window_s: float) -> NDArray[np.bool_]:
+    """True except within ``window_s`` after the run start, a condition change or an input reversal."""
+    ev = [0, *mt.change_points(s.labels)]
+    if s.omega is not None:
+        sg = np.sign(s.omega)
+        ev += list(np.flatnonzero(sg[1:] != sg[:-1]) + 1)
+    keep = np.ones(s.t.size, dtype=bool)
+    for k in ev:
+        keep[(s.t >= s.t[k]) & (s.t < s.t[k] + window_s)] = False
+    return keep
 
 
 def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: bool, cfg: ReproduceConfig) -> _Scored:
@@ -354,6 +373,7 @@ def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: boo
         t=run["t"].to_numpy(dtype=float),
         truth=_truth_of(run),
         runtime_s=dt,
+        omega=run["omega_cmd"].to_numpy(dtype=float),
     )
 
 
@@ -381,6 +401,8 @@ def _score_runs(runs: Sequence[_Scored], cfg: ReproduceConfig, include_start: bo
     n = P.shape[1]
     keep = lab >= 1
     cm = mt.confusion_matrix(P[keep], lab[keep], n)
+    steady = np.concatenate([_steady_after_events(r, cfg.steady_window_s) for r in runs]) & keep
+    cm_steady = mt.confusion_matrix(P[steady], lab[steady], n)
     dec = mt.argmax_decisions(S)
     dec_h = mt.argmax_decisions(S, cfg.hysteresis)
     acc = mt.accuracy(dec[keep], lab[keep])
@@ -408,7 +430,7 @@ def _score_runs(runs: Sequence[_Scored], cfg: ReproduceConfig, include_start: bo
             switches.append({"time_s": d.time_s, "from": d.previous, "to": d.condition})
         dr = mt.argmax_decisions(r.smoothed)
         fa = mt.false_alarm_rate(dr, r.labels, r.t, settle_s=cfg.settle_s)
-        nn = int(np.sum((r.labels == 1) & mt._steady_mask(r.labels, r.t, cfg.settle_s)))
+        nn = int(np.sum((r.labels == 1) & mt.steady_mask(r.labels, r.t, cfg.settle_s)))
         if nn:
             fa_num += fa * nn
             fa_den += nn
@@ -427,6 +449,8 @@ def _score_runs(runs: Sequence[_Scored], cfg: ReproduceConfig, include_start: bo
         "dx": dx,
         "runtime_s": float(sum(r.runtime_s for r in runs)),
         "mean_correct_probability": mt.mean_correct_probability(cm),
+        "correct_mode_probability_steady": np.diagonal(cm_steady).copy(),
+        "mean_correct_probability_steady": mt.mean_correct_probability(cm_steady),
     }
     return out
 
@@ -471,6 +495,8 @@ def _aggregate(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "accuracy",
         "accuracy_hysteresis",
         "mean_correct_probability",
+        "correct_mode_probability_steady",
+        "mean_correct_probability_steady",
         "false_alarm_rate",
         "detection_delay_s",
         "isolation_delay_s",
@@ -658,6 +684,7 @@ def reproduce(
         "hold_s": cfg.hold_s,
         "settle_s": cfg.settle_s,
         "hysteresis": cfg.hysteresis,
+        "steady_window_s": cfg.steady_window_s,
         "fast": cfg.fast,
         "bank": "interacting (IMM)" if cfg.interacting else "non-interacting",
         "wall_time_s": time.perf_counter() - t_start,

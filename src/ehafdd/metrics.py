@@ -62,6 +62,7 @@ __all__ = [
     "accuracy",
     "false_alarm_rate",
     "segment_means",
+    "steady_mask",
     "nees",
     "nis",
     "chi2_interval",
@@ -359,8 +360,10 @@ def accuracy(decisions: ArrayLike, true_condition: ArrayLike, mask: ArrayLike | 
     return float(ok.mean()) if ok.size else float("nan")
 
 
-def _steady_mask(c: NDArray[np.int64], t: NDArray[np.float64], settle_s: float) -> NDArray[np.bool_]:
-    """True except within ``settle_s`` after the run start and each change."""
+def steady_mask(c: ArrayLike, t: ArrayLike, settle_s: float) -> NDArray[np.bool_]:
+    """True except within ``settle_s`` after the run start and each condition change."""
+    c = np.asarray(c)
+    t = np.asarray(t, dtype=float)
     m = np.ones(c.shape[0], dtype=bool)
     if settle_s <= 0:
         return m
@@ -400,7 +403,7 @@ def false_alarm_rate(
     if settle_s > 0:
         if t is None:
             raise MetricsError("settle_s needs the time vector t")
-        m &= _steady_mask(c, _times(t, c.shape[0]), settle_s)
+        m &= steady_mask(c, _times(t, c.shape[0]), settle_s)
     if not m.any():
         return float("nan")
     return float(np.mean(d[m] != normal))

@@ -124,6 +124,9 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the usual file mode
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -670,11 +673,26 @@ def _overview_html(summary: dict[str, Any]) -> str:
                 _td(_pct(th)),
                 _td(_pct(o) + (f" <small>± {_pct(sd)}</small>" if math.isfinite(sd) and sd > 0 else "")),
                 _td(_dpct(d), _cls(d)),
+                _td(_pct(e.get("mean_correct_probability_steady"))),
                 _td(_pct(e.get("accuracy"))),
             ]
         )
     return _table(
-        ["test", "measurement", "strategy", "thesis (%)", "ours (%)", "Δ (points)", "argmax accuracy (%)"], rows
+        [
+            "test",
+            "measurement",
+            "strategy",
+            "thesis (%)",
+            "ours (%)",
+            "Δ (points)",
+            "ours, steady (%)",
+            "argmax accuracy (%)",
+        ],
+        rows,
+    ) + (
+        "<p><small>“steady”: the same mean leaving out the first "
+        f"{_f(summary.get('meta', {}).get('steady_window_s', float('nan'))):g} s after every condition change "
+        "and input reversal (where the nine models are indistinguishable, Section 6.1.1).</small></p>"
     )
 
 
