@@ -19,10 +19,12 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ehafdd.cli import main
 from ehafdd.imm import diagnose
-from ehafdd.io.stream import ConditionMonitor, run_monitor
+from ehafdd.io.stream import ConditionMonitor, _schmitt, run_monitor
 from ehafdd.metrics import argmax_decisions
 from ehafdd.model import simulate_lumped
 
@@ -275,3 +277,40 @@ def test_sigkill_during_monitor_leaves_no_output(run_df, tmp_path):
     d = run_df.iloc[:500]
     rc = run_monitor(iter_log_chunks_df(d, 100), ConditionMonitor("imm-ekf"), out=out)
     assert rc.output_rows == 5 and out.exists() and not tmp.exists()
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**16), h=st.sampled_from([0.0, 0.05, 0.3]), hold=st.sampled_from([0, 1, 5, 40]))
+def test_decision_rule_hysteresis_and_hold(seed, h, hold):
+    rng = np.random.default_rng(seed)
+    T, n = 400, 4
+    # slowly varying random probabilities with ties and switches
+    logits = np.cumsum(rng.normal(0, 0.4, (T, n)), axis=0)
+    p = np.exp(logits - logits.max(axis=1, keepdims=True))
+    p /= p.sum(axis=1, keepdims=True)
+    whole = _schmitt(p, np.array([-1, -1, 0]), h, hold)
+    # chunked with carried state == whole
+    state, parts, a = np.array([-1, -1, 0]), [], 0
+    for size in _partition(T, seed):
+        parts.append(_schmitt(p[a : a + size], state, h, hold))
+        a += size
+    np.testing.assert_array_equal(np.concatenate(parts), whole)
+    if hold == 0:  # the rule of ehafdd.metrics
+        np.testing.assert_array_equal(whole + 1, argmax_decisions(p, hysteresis=h))
+    # every change to c at sample k: c won by more than h over the old decision for hold + 1 samples
+    for k in np.flatnonzero(whole[1:] != whole[:-1]) + 1:
+        c, d = whole[k], whole[k - 1]
+        win = p[k - hold : k + 1]
+        assert k - hold >= 1 and np.all(win.argmax(axis=1) == c) and np.all(win[:, c] - win[:, d] > h)
+
+
+def test_cli_hold_option(csv_path, run_df, capsys, params):
+    rc, stdout, _ = _cli(["monitor", str(csv_path), "--strategy", "imm-svsf-vbl", "--hold", "0.005", "--json"],
+                         capsys)  # fmt: skip
+    assert rc == 0
+    events = [json.loads(s) for s in stdout.splitlines()[:-1]]
+    sm = diagnose(run_df, "imm-svsf-vbl", params=params, causal=True).smoothed_probabilities
+    for e in events[1:]:
+        k, c, d = e["sample"], e["to_condition"] - 1, e["from_condition"] - 1
+        win = sm[k - 50 : k + 1]  # 0.005 s = 50 samples: 51 winning samples
+        assert np.all(win.argmax(axis=1) == c) and np.all(win[:, c] - win[:, d] > 0.1)

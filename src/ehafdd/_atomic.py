@@ -49,7 +49,7 @@ def _pid_alive(pid: int) -> bool:
 def remove_stale_temps(path: str | os.PathLike[str]) -> list[Path]:
     """Remove temporaries of ``path`` left by processes that no longer run; return them."""
     p = Path(path)
-    removed = []
+    removed: list[Path] = []
     parent = p.parent if str(p.parent) else Path(".")
     prefix = f".{p.name}."
     try:

@@ -63,6 +63,9 @@ def register(sub: Any) -> None:
     p.add_argument("--cutoff", type=float, default=None, metavar="HZ", help="low-pass cut-off (default 55 Hz)")
     p.add_argument("--hysteresis", type=float, default=0.1, metavar="H",
                    help="probability margin before the decision changes (default 0.1)")  # fmt: skip
+    p.add_argument("--hold", type=float, default=0.0, metavar="S",
+                   help="the new condition must win by the margin for S seconds before a change is reported "
+                   "(default 0)")  # fmt: skip
     p.add_argument("--non-interacting", action="store_true", help="independent filters instead of the IMM")
     p.add_argument("--json", action="store_true", help="events as JSON lines, then a JSON summary line")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
@@ -105,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
         cutoff_hz=args.cutoff,
         hysteresis=args.hysteresis,
         decimate=args.decimate,
+        hold=_hold_samples(args.hold, params),
         interacting=not args.non_interacting,
     )
     common = dict(columns=args.columns, units=_units(args.units), resample=args.resample, missing=args.missing,
@@ -201,6 +205,12 @@ def _check(args: argparse.Namespace, params: Any) -> int:
         for k, v in info.items():
             print(f"{k:15s} {v}")
     return 0
+
+
+def _hold_samples(seconds: float, params: Any) -> int:
+    if not seconds >= 0:
+        raise EhafddError(f"--hold must be >= 0 seconds, got {seconds}")
+    return int(round(seconds / params.actuator.sample_time))
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:

@@ -1298,6 +1298,7 @@ def iter_csv_follow(
     fh = _open_text(path, name)
     try:
         last_growth = time.monotonic()
+        pending = ""
 
         def read_line() -> str | None:
             """Next complete line, or None when none is available yet (or on idle timeout: '')."""
@@ -1321,7 +1322,6 @@ def iter_csv_follow(
                     return ""
                 return None
 
-        pending = ""
         header_lines: list[str] = []
         while True:  # header (after comment / blank lines)
             line = read_line()

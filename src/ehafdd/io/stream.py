@@ -11,7 +11,8 @@ The pipeline of ``ehafdd monitor``, usable from Python:
    (``ehafdd.imm.diagnose(..., causal=True)``) whatever the chunk size;
 3. the decided condition: argmax of the 200-sample smoothed mode probabilities with a
    Schmitt trigger of ``hysteresis`` on the probability margin (the rule of
-   :func:`ehafdd.metrics.argmax_decisions`), carried across chunks; every change is a
+   :func:`ehafdd.metrics.argmax_decisions`) and an optional hold (the new condition
+   must win for ``hold + 1`` consecutive samples), carried across chunks; every change is a
    :class:`ChangeEvent` (time, from, to, smoothed probability of the new condition);
 4. decimated probabilities (every ``decimate``-th sample of the whole stream) to a
    Parquet file written row group by row group to a temporary file and renamed into
@@ -72,19 +73,39 @@ class ChangeEvent:
 
 
 @numba.njit(cache=True)
-def _schmitt(p: NDArray[np.float64], d0: int, h: float) -> NDArray[np.int64]:  # pragma: no cover - numba
-    """Decisions (0-based) with hysteresis ``h`` starting from decision ``d0`` (-1: none yet)."""
+def _schmitt(
+    p: NDArray[np.float64], state: NDArray[np.int64], h: float, hold: int
+) -> NDArray[np.int64]:  # pragma: no cover
+    """Decisions (0-based columns) with hysteresis ``h`` and a hold of ``hold`` samples.
+
+    ``state`` = [decision (-1: none yet), candidate (-1: none), count] is updated in place so
+    that the next chunk continues where this one ended.
+    """
     T, n = p.shape
     out = np.empty(T, dtype=np.int64)
-    d = d0
+    d, cand, count = state[0], state[1], state[2]
     for k in range(T):
         c = 0
         for j in range(1, n):
             if p[k, j] > p[k, c]:
                 c = j
-        if d < 0 or (c != d and p[k, c] - p[k, d] > h):
+        if d < 0:
             d = c
+        elif c != d and p[k, c] - p[k, d] > h:
+            if c == cand:
+                count += 1
+            else:
+                cand = c
+                count = 1
+            if count > hold:
+                d = c
+                cand = -1
+                count = 0
+        else:
+            cand = -1
+            count = 0
         out[k] = d
+    state[0], state[1], state[2] = d, cand, count
     return out
 
 
@@ -101,6 +122,10 @@ class ConditionMonitor:
         Low-pass cut-off (default :data:`ehafdd.measurements.DEFAULT_CUTOFF_HZ`).
     hysteresis : float
         Probability margin of the decision's Schmitt trigger, 0 <= h < 1.
+    hold : int
+        The new condition must win by the margin for ``hold + 1`` consecutive samples
+        before the decision changes (0: at once, the rule of
+        :func:`ehafdd.metrics.argmax_decisions`).
     decimate : int
         Keep every ``decimate``-th sample in :attr:`MonitorUpdate.decimated`.
     interacting : bool
@@ -117,6 +142,7 @@ class ConditionMonitor:
         cutoff_hz: float | None = None,
         hysteresis: float = 0.1,
         decimate: int = 100,
+        hold: int = 0,
         interacting: bool = True,
         fast: bool = True,
     ):
@@ -128,6 +154,8 @@ class ConditionMonitor:
             raise EhafddError(f"--hysteresis must be in [0, 1), got {hysteresis}")
         if decimate < 1:
             raise EhafddError(f"--decimate must be >= 1, got {decimate}")
+        if hold < 0:
+            raise EhafddError(f"--hold must be >= 0, got {hold}")
         p = default_params() if params is None else params
         cut = DEFAULT_CUTOFF_HZ if cutoff_hz is None else float(cutoff_hz)
         self.spec = BankSpec(strategy, p, filtered)
@@ -136,13 +164,15 @@ class ConditionMonitor:
         self.hysteresis = float(hysteresis)
         self.decimate = int(decimate)
         self.modes = np.asarray(self.spec.mode_numbers)
+        self.hold = int(hold)
         self.n_samples = 0
-        self._decision = -1  # 0-based column of the decided mode, -1 before the first sample
+        # [decided column (-1 before the first sample), candidate column, samples it has won]
+        self._state = np.array([-1, -1, 0], dtype=np.int64)
 
     @property
     def decision(self) -> int | None:
         """Currently decided condition number (None before the first sample)."""
-        return None if self._decision < 0 else int(self.modes[self._decision])
+        return None if self._state[0] < 0 else int(self.modes[self._state[0]])
 
     def process(self, chunk: pd.DataFrame) -> tuple[list[ChangeEvent], pd.DataFrame]:
         """Diagnose the next validated chunk.
@@ -174,8 +204,9 @@ class ConditionMonitor:
         meas = self.measurements.process(om, x, dp, t=t)
         mu, xhat = self.runner.process_measurements(meas.omega, meas.z(self.spec.kind))
         smooth = self.runner.smooth(mu)
-        dec = _schmitt(np.ascontiguousarray(smooth), self._decision, self.hysteresis)
-        prev = np.concatenate(([self._decision], dec[:-1]))
+        d0 = int(self._state[0])
+        dec = _schmitt(np.ascontiguousarray(smooth), self._state, self.hysteresis, self.hold)
+        prev = np.concatenate(([d0], dec[:-1]))
         events = [
             ChangeEvent(
                 t=float(t[k]),
@@ -186,7 +217,6 @@ class ConditionMonitor:
             )
             for k in np.flatnonzero(dec != prev)
         ]
-        self._decision = int(dec[-1])
         first = (-self.n_samples) % self.decimate
         keep = np.arange(first, n, self.decimate)
         self.n_samples += n
