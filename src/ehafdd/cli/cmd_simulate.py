@@ -37,7 +37,12 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="sensor-noise seed (default 0)")
     p.add_argument("--out", required=True, metavar="FILE", help="output file, .parquet or .csv")
     p.add_argument("--plot", metavar="PNG", default=None, help="also save a plot of the run")
-    p.add_argument("--rig", metavar="FILE", default=None, help="TOML file with a [rig] table of rig constants")
+    p.add_argument(
+        "--rig",
+        metavar="FILE",
+        default=None,
+        help="TOML file with a [rig] table of rig constants (default: the [rig] table of --params, if any)",
+    )
     p.add_argument("--no-noise", action="store_true", help="ideal sensors (readings = true states)")
     p.add_argument("--no-true-state", action="store_true", help="write only the canonical columns")
     p.add_argument("--substeps", type=int, default=2, metavar="N", help="integrator steps per sample (default 2)")
@@ -92,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     if suffix not in (".parquet", ".csv"):
         raise EhafddError(f"--out: unsupported extension {Path(args.out).suffix!r} (use .parquet or .csv)")
     sc = load_scenario(args.scenario, params=params)
-    rig = load_rig_params(args.rig) if args.rig else None
+    rig_file = args.rig or getattr(args, "params", None)
+    rig = load_rig_params(rig_file) if rig_file else None
     show = not args.quiet and sys.stderr.isatty()
     res = simulate(
         sc, plant=args.plant, seed=args.seed, params=params, progress=show, rig=rig,

@@ -35,7 +35,12 @@ def register(sub: Any) -> None:
         "--friction-volts", type=float, default=0.0, metavar="V", help="friction valve command [V] (0 = open)"
     )
     p.add_argument("--plant", choices=["rig", "lumped"], default="rig", help="plant model (default: rig)")
-    p.add_argument("--rig", metavar="FILE", default=None, help="TOML file with a [rig] table (rig plant)")
+    p.add_argument(
+        "--rig",
+        metavar="FILE",
+        default=None,
+        help="TOML file with a [rig] table (rig plant; default: the [rig] table of --params, if any)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_params_option(p)
     p.set_defaults(func=run)
@@ -48,7 +53,8 @@ def _run_rig(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if not 0.0 <= v <= 10.0:
             raise EhafddError(f"--{name.replace('_', '-')}: must be in 0..10 V, got {v:g}")
-    rig = load_rig_params(args.rig) if args.rig else None
+    rig_file = args.rig or getattr(args, "params", None)
+    rig = load_rig_params(rig_file) if rig_file else None
     ss = rig_steady_state(args.speed, args.leak_volts, args.friction_volts, rig=rig)
     cond = get_params(args).condition_by_valves(args.leak_volts, args.friction_volts)
     out = {"plant": "rig", "condition": cond.number if cond else 0, **ss.to_dict()}

@@ -61,8 +61,9 @@ class SimulationResult:
     position_true_m, p_a_true_pa, p_b_true_pa, delta_p_true_pa, omega_motor_rad_s : ndarray
         True states.
     leak_flow_m3_s, relief_flow_m3_s, friction_force_n : ndarray
-        Needle-valve and relief flows (a -> b) and total friction (zeros where the lumped
-        plant has no such quantity: relief flow).
+        Rig: needle-valve and relief flows (a -> b) and total friction force.  Lumped plant:
+        the model's whole leakage Lt dP + sgn(dP) QL0 (eq. 5-10), zero relief flow, and
+        the eq. (6-2) friction.
     scenario : str
     plant : str
     seed : int

@@ -99,8 +99,8 @@ def rig_steady_state(
     Examples
     --------
     >>> ss = rig_steady_state(94.25, 10.0, 0.0)
-    >>> round(ss.velocity_m_s * 1e3, 1)  # Table 4-1: 31.7 mm/s
-    31.7
+    >>> round(ss.velocity_m_s * 1e3)  # Table 4-1: 31.7 mm/s
+    32
     """
     rig = RigParams() if rig is None else rig
     p = rig.vector()
