@@ -416,8 +416,9 @@ def run(args: argparse.Namespace) -> int:
             step_run = _runs(args, params, step_scenarios(params, args.condition, op - amp / 2, op + amp / 2))[0]
             prbs_run = _runs(args, params, prbs_scenarios(params, args.condition))[0]
         t_step = 0.5 * float(step_run["t"].iloc[-1])
-        h = impulse_from_step(step_run, amp, t_step=t_step, smooth_s=None, duration_s=0.45)
-        data = preprocess(prbs_run, cutoff_hz=1.1 * fmax)
+        h = impulse_from_step(step_run, amp, t_step=t_step, duration_s=0.45)
+        # no low-pass: the ARX loss needs the measurement noise to plateau (see order_test)
+        data = preprocess(prbs_run, cutoff_hz=None)
         ot = order_test(data, h)
         out = {"procedure": "order", "condition": args.condition, **ot.to_dict()}
         if args.plot:

@@ -350,7 +350,8 @@ class OrderTest:
     hankel_order : int
         Number of singular values above ``sv_tol``.
     arx_order : int
-        Smallest order whose validation loss is within ``loss_tol`` of the best.
+        Smallest order n whose successor improves the validation loss by less than the factor
+        ``drop_ratio`` (loss(n) / loss(n+1) < drop_ratio): the last significant drop.
     """
 
     singular_values: NDArray[np.float64]
@@ -392,11 +393,15 @@ def order_test(
     impulse: ArrayLike,
     orders: range = range(1, 11),
     nk: int = 1,
-    sv_tol: float = 0.05,
-    loss_tol: float = 0.1,
+    sv_tol: float = 0.01,
+    drop_ratio: float = 1.5,
     n_rows: int = 20,
 ) -> OrderTest:
     """Hankel SVD of ``impulse`` and ARX orders 1..10 on ``data`` (first half fits, second validates).
+
+    Use data that still carry their measurement noise (no low-pass, decimation only): on
+    heavily smoothed data the ARX loss keeps falling with the order (it fits the filter) and
+    shows no plateau.
 
     Parameters
     ----------
@@ -407,8 +412,8 @@ def order_test(
     nk : int
     sv_tol : float
         Normalised singular values above this count toward the Hankel order.
-    loss_tol : float
-        Relative excess validation loss tolerated when picking the ARX order.
+    drop_ratio : float
+        Loss-improvement factor below which an extra order is insignificant.
     n_rows : int
     """
     sv = hankel_singular_values(impulse, n_rows)
@@ -421,8 +426,9 @@ def order_test(
         e = target - X @ np.concatenate([-m.a[1:], m.b])
         rows.append({"order": n, "loss": m.loss, "validation_loss": float(np.mean(e * e))})
     tab = pd.DataFrame(rows)
-    best = tab["validation_loss"].min()
-    arx_order = int(tab.loc[tab["validation_loss"] <= best * (1 + loss_tol), "order"].min())
+    vl = tab["validation_loss"].to_numpy()
+    small = np.flatnonzero(vl[:-1] / np.maximum(vl[1:], 1e-300) < drop_ratio)
+    arx_order = int(tab["order"].iloc[small[0]]) if small.size else int(tab["order"].iloc[-1])
     return OrderTest(singular_values=sv, arx_loss=tab, hankel_order=int((sv > sv_tol).sum()), arx_order=arx_order)
 
 
