@@ -452,3 +452,23 @@ def test_sigkill_mid_write_leaves_no_partial_output(tmp_path):
     atomic_write_text(target, "done")
     assert target.read_text() == "done" and not tmp.exists()
     time.sleep(0)
+
+
+def test_datetime_time_column_and_bom(tmp_path):
+    log = make_log()
+    start = pd.Timestamp("2026-12-14T10:00:00", tz="Europe/Berlin")
+    ts = start + pd.to_timedelta(np.arange(N) * 100_000, unit="ns")  # exact 100 us steps
+    iso = log.assign(t=ts.strftime("%Y-%m-%dT%H:%M:%S.%f%z"))
+    p = tmp_path / "iso.csv"
+    p.write_text(iso.to_csv(index=False, float_format="%.17g"), encoding="utf-8-sig")  # with a BOM
+    for df in (read_log(p), pd.concat(iter_log_chunks(p, 33), ignore_index=True)):
+        np.testing.assert_allclose(df.t, np.arange(N) * 1e-4, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(df.position_m, log.position_m)
+    q = tmp_path / "ts.parquet"
+    log.assign(t=ts).to_parquet(q)
+    np.testing.assert_allclose(read_log(q).t, np.arange(N) * 1e-4, rtol=0, atol=1e-12)
+    iso.loc[9, "t"] = "yesterday"
+    iso.to_csv(p, index=False)
+    with pytest.raises(DataError) as ei:
+        read_log(p)
+    one_line_error(ei, "'t'", "ISO 8601", "'yesterday'", "row 9")

@@ -416,7 +416,7 @@ def _open_text(path: Any, name: str) -> IO[str]:
     if hasattr(path, "read"):
         return path  # type: ignore[no-any-return]
     try:
-        return open(path, encoding="utf-8", newline="")
+        return open(path, encoding="utf-8-sig", newline="")
     except FileNotFoundError:
         raise DataError(f"{name}: file not found") from None
     except IsADirectoryError:
@@ -448,6 +448,8 @@ def _read_header(fh: IO[str], name: str, delimiter: str | None) -> tuple[list[st
         delimiter = max(counts, key=lambda d: counts[d]) if max(counts.values()) > 0 else ","
     names = next(csv.reader([line.rstrip("\r\n")], delimiter=delimiter))
     names = [n.strip() for n in names]
+    if names:
+        names[0] = names[0].lstrip("\ufeff")  # byte-order mark of a stream (files are opened as utf-8-sig)
     if any(n == "" for n in names):
         raise DataError(f"{name}: empty column name at header position {names.index('')}")
     return names, delimiter, skipped
@@ -722,6 +724,7 @@ class _StreamState:
     x_min: float = math.inf
     x_max: float = -math.inf
     missing: dict[str, int] = field(default_factory=dict)
+    epoch_ns: int | None = None  # first time stamp of a date-time 't' column [ns since 1970]
     # resampling: grid t0 + k / fs, next k, last source sample kept for interpolation
     rs_t0: float | None = None
     rs_k0: int = 0
@@ -764,6 +767,10 @@ class _Validator:
     # -- numeric conversion
     def _numeric(self, raw: pd.DataFrame, canon: str, row0: int) -> NDArray[np.float64]:
         s = raw[self.map.source_of[canon]]
+        if canon == "t":
+            secs = self._datetime_seconds(s, row0)
+            if secs is not None:
+                return secs
         if pd.api.types.is_bool_dtype(s.dtype):
             raise self.fail(canon, f"boolean values, expected numbers, at {_fmt_row(row0)}")
         if pd.api.types.is_numeric_dtype(s.dtype):
@@ -778,6 +785,37 @@ class _Validator:
                 raise self.fail(canon, f"non-numeric value {val!r} at {_fmt_row(row0 + i)}")
             a = num.to_numpy(dtype=float, na_value=np.nan)
         return a * self.map.factor[canon]
+
+    def _datetime_seconds(self, s: pd.Series, row0: int) -> NDArray[np.float64] | None:
+        """Seconds since the stream's first time stamp if ``t`` holds date-times, else None."""
+        if pd.api.types.is_numeric_dtype(s.dtype) or pd.api.types.is_bool_dtype(s.dtype):
+            return None
+        if isinstance(s.dtype, pd.DatetimeTZDtype) or pd.api.types.is_datetime64_any_dtype(s.dtype):
+            ts = pd.to_datetime(s, utc=True)
+        else:
+            first = s.dropna()
+            if first.empty or pd.notna(pd.to_numeric(first.iloc[:1], errors="coerce")).all():
+                return None
+            try:
+                ts = pd.to_datetime(s, utc=True, format="ISO8601", errors="coerce")
+            except (ValueError, TypeError, OverflowError):
+                return None
+            if ts.isna().all():
+                return None
+            bad = ts.isna() & s.notna()
+            if bad.any():
+                i = int(np.argmax(bad.to_numpy()))
+                raise self.fail("t", f"not an ISO 8601 date-time: {str(s.iloc[i])[:30]!r} at {_fmt_row(row0 + i)}")
+        isnat = ts.isna().to_numpy()
+        ns = ts.to_numpy(dtype="datetime64[ns]").astype("int64")
+        if self.st.epoch_ns is None:
+            ok = np.flatnonzero(~isnat)
+            if ok.size == 0:
+                return np.full(len(s), np.nan)
+            self.st.epoch_ns = int(ns[ok[0]])
+        out = (ns - np.int64(self.st.epoch_ns)).astype(float) / 1e9  # exact integer difference first
+        out[isnat] = np.nan
+        return out
 
     @staticmethod
     def _count(mask: NDArray[np.bool_], row0: int) -> str:
