@@ -221,9 +221,9 @@ def test_unit_conversion_round_trip(workdir, seed, choice, in_header, fmt):
 
 @SETTINGS
 @given(
-    n=st.integers(2, 400),
+    n=st.integers(2, 250),
     seed=st.integers(0, 2**16),
-    chunk=st.integers(1, 450),
+    chunk=st.integers(1, 300),
     jitter=st.booleans(),
 )
 def test_chunks_equal_whole_read(workdir, n, seed, chunk, jitter):

@@ -314,3 +314,26 @@ def test_cli_hold_option(csv_path, run_df, capsys, params):
         k, c, d = e["sample"], e["to_condition"] - 1, e["from_condition"] - 1
         win = sm[k - 50 : k + 1]  # 0.005 s = 50 samples: 51 winning samples
         assert np.all(win.argmax(axis=1) == c) and np.all(win[:, c] - win[:, d] > 0.1)
+
+
+def test_follow_sigterm_finalises_output(run_df, tmp_path):
+    live = tmp_path / "live.csv"
+    live.write_text(run_df.iloc[:3000].to_csv(index=False, float_format="%.17g"))
+    out = tmp_path / "live.parquet"
+    cmd = [sys.executable, "-m", "ehafdd", "monitor", str(live), "--follow", "--strategy", "imm-ekf",
+           "--chunk", "1000", "--decimate", "100", "--out", str(out), "--json", "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    first = json.loads(proc.stdout.readline())  # the first decision: the stream is being processed
+    assert first["sample"] == 0
+    with open(live, "a") as fh:  # more data arrives, then the operator stops the run
+        fh.write(run_df.iloc[3000:4000].to_csv(index=False, header=False, float_format="%.17g"))
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 0, stderr
+    summary = json.loads(stdout.splitlines()[-1])["summary"]
+    assert summary["stopped"] == "interrupt" and summary["samples"] == 4000
+    df = pd.read_parquet(out)
+    assert len(df) == 40 and summary["output_rows"] == 40
+    np.testing.assert_array_equal(df.t, run_df.t[:4000:100])
