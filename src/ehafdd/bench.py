@@ -107,7 +107,7 @@ def machine_info() -> dict[str, Any]:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "numba": numba.__version__,
-        "numba_num_threads": int(numba.config.NUMBA_NUM_THREADS),
+        "numba_num_threads": int(numba.get_num_threads()),
         "platform": platform.platform(),
     }
     try:

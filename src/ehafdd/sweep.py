@@ -69,6 +69,7 @@ __all__ = [
     "sweep_params",
     "label_condition",
     "case_scenario",
+    "case_run",
     "run_case",
     "run_sweep",
     "write_table",
@@ -328,6 +329,20 @@ def case_scenario(grid: SweepGrid, case: SweepCase, params: Any) -> Any:
     return scenario_from_dict(data, source=f"<sweep case {case.index}>", params=params)
 
 
+def case_run(case: SweepCase, grid: SweepGrid, params: Any) -> pd.DataFrame:
+    """The simulated run of a case (rig plant, sensor noise scaled by ``noise_scale``, seed ``seed``)."""
+    from .plant import SensorParams, simulate
+
+    sc = case_scenario(grid, case, params)
+    s0 = SensorParams()
+    sens = dataclasses.replace(
+        s0,
+        position_noise_std_m=s0.position_noise_std_m * case.noise_scale,
+        pressure_noise_std_pa=s0.pressure_noise_std_pa * case.noise_scale,
+    )
+    return simulate(sc, plant="rig", seed=case.seed, params=params, sensors=sens).to_pandas(true_state=False)
+
+
 def run_case(case: SweepCase, grid: SweepGrid, params: Any = None) -> dict[str, Any]:
     """Simulate, diagnose and score one case; one row of the sweep table.
 
@@ -339,21 +354,13 @@ def run_case(case: SweepCase, grid: SweepGrid, params: Any = None) -> dict[str, 
     from .imm import diagnose
     from .metrics import confusion_matrix, dx_metrics, mean_correct_probability, switch_delays
     from .params import default_params
-    from .plant import SensorParams, simulate
 
     t0 = time.perf_counter()
     base = default_params() if params is None else params
     p = sweep_params(base, case.p_stay)
-    sc = case_scenario(grid, case, p)
-    s0 = SensorParams()
-    sens = dataclasses.replace(
-        s0,
-        position_noise_std_m=s0.position_noise_std_m * case.noise_scale,
-        pressure_noise_std_pa=s0.pressure_noise_std_pa * case.noise_scale,
-    )
-    run = simulate(sc, plant="rig", seed=case.seed, params=p, sensors=sens).to_pandas(true_state=False)
+    run = case_run(case, grid, p)
     label, exact = label_condition(p, case.leak_volts, case.friction_volts)
-    n0 = int(round(grid.normal_s * sc.sample_rate_hz))
+    n0 = int(round(grid.normal_s / p.actuator.sample_time))
     truth = np.full(len(run), label, dtype=np.int64)
     truth[:n0] = 1
     res = diagnose(run.drop(columns=["condition"]), case.strategy, params=p, filtered=grid.filtered)
@@ -398,6 +405,7 @@ def run_sweep(
     n_workers: int | None = None,
     processes: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    connect_timeout_s: float = 10.0,
 ) -> pd.DataFrame:
     """Run every case of ``grid``; one row per case, in :meth:`SweepGrid.cases` order.
 
@@ -416,6 +424,8 @@ def run_sweep(
         Local cluster workers as processes (default) or threads of this process.
     progress : callable, optional
         Called as ``progress(done, total)`` after each finished case.
+    connect_timeout_s : float
+        How long to try to reach a scheduler given by address.
 
     Returns
     -------
@@ -455,7 +465,7 @@ def run_sweep(
             client = Client(cluster)
         else:
             try:
-                client = Client(scheduler, timeout="10s")
+                client = Client(scheduler, timeout=f"{float(connect_timeout_s)}s")
             except (OSError, TimeoutError, ValueError) as exc:
                 raise EhafddError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
         try:

@@ -1,0 +1,196 @@
+"""Benchmark harness (ehafdd.bench, ehafdd bench): schema, the filterpy baseline, long-log streaming.
+
+No timing assertions: only that the benchmarks run and report positive numbers.  The
+filterpy IMM is an independent implementation of the same IMM (oracle): with the exact
+Gaussian likelihood it must reproduce ehafdd's mode probabilities.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ehafdd.bench import (
+    FilterpyIMM,
+    bench_measurements,
+    long_log_benchmark,
+    machine_info,
+    peak_rss_mb,
+    run_benchmark,
+    tiled_run_chunks,
+)
+from ehafdd.cli import main
+from ehafdd.errors import ParameterError
+from ehafdd.imm import BankSpec, IMMRunner
+
+pytest.importorskip("filterpy")
+
+STRATEGY_KEYS = {"reference_us_per_step", "fast_us_per_step", "realtime_factor"}
+
+
+def test_bench_measurements_cover_all_conditions():
+    m = bench_measurements(0.09)
+    assert m.omega.shape == (900,)
+    assert m.z("ekf").shape == (900, 2) and m.z("svsf").shape == (900, 4)
+    with pytest.raises(ParameterError, match="seconds"):
+        bench_measurements(0.0)
+
+
+def test_run_benchmark_schema_and_positive_numbers():
+    res = run_benchmark(seconds=0.05, repeats=1, reference_steps=8, filterpy_steps=8)
+    d = res.to_dict()
+    assert set(d["strategies"]) == {"imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"}
+    for v in d["strategies"].values():
+        assert STRATEGY_KEYS <= set(v)
+        for k in ("reference_us_per_step", "fast_us_per_step", "realtime_factor", "speedup_vs_reference"):
+            assert v[k] > 0 and math.isfinite(v[k])
+        # definition: real-time factor = sample time / wall time per step
+        assert v["realtime_factor"] == pytest.approx(1e-4 / (v["fast_us_per_step"] * 1e-6))
+        assert v["compile_time_s"] >= 0
+        # the fast path and the reference agree on the slice timed
+        assert v["max_abs_diff_vs_reference"] < 1e-8
+    assert d["filterpy_us_per_step"] > 0
+    assert d["speedup_vs_filterpy"] == pytest.approx(
+        d["filterpy_us_per_step"] / d["strategies"]["imm-ekf"]["fast_us_per_step"]
+    )
+    assert d["filterpy_exact_max_abs_diff"] < 1e-6
+    json.dumps(d)  # JSON-serialisable as it is
+    table = res.table()
+    assert "imm-svsf-vbl" in table and "filterpy" in table
+    df = res.to_pandas()
+    assert list(df["strategy"]) == ["imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"]
+
+
+def test_run_benchmark_rejects_unknown_strategy():
+    with pytest.raises(ParameterError, match="strategy"):
+        run_benchmark(seconds=0.05, strategies=("imm-ukf",), repeats=1)
+
+
+@pytest.mark.parametrize(("seed", "atol"), [(0, 1e-7), (3, 1e-3)])
+def test_filterpy_imm_with_exact_likelihood_matches_ehafdd(seed, atol):
+    """filterpy's IMMEstimator over nine EKFs (independent code) = ehafdd IMM-EKF on 10 kHz rig data.
+
+    The run starts at rest, where sgn(x2) of eq. (6-4) switches the model on rounding-level
+    differences of the velocity estimate: on seed 3 this amplifies float differences between
+    any two implementations for a few samples (ehafdd's own reference and fast path differ
+    by 4e-7 there; filterpy's inv(S) with rcond ~1e-22 by 5e-5), then they re-converge.
+    """
+    meas = bench_measurements(0.2, seed=seed)
+    spec = BankSpec("imm-ekf")
+    n = 400
+    om, z = meas.omega[:n], meas.z("ekf")[:n]
+    mu_fp, x_fp = FilterpyIMM(spec, exact_likelihood=True).run(om, z)
+    mu, x = IMMRunner(spec).process_measurements(om, z)
+    np.testing.assert_allclose(mu_fp, mu, atol=atol, rtol=0)
+    np.testing.assert_allclose(mu_fp[-50:], mu[-50:], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(x_fp[-50:, 0], x[-50:, 0], atol=1e-12, rtol=1e-8)
+    np.testing.assert_allclose(x_fp[-50:, 3], x[-50:, 3], atol=1e-3, rtol=1e-8)
+
+
+def test_filterpy_likelihood_drops_position_channel():
+    """The pitfall behind the stock-filterpy mismatch: allow_singular cuts S's small eigenvalue.
+
+    With S = diag(R_x, R_dP) of the thesis (1e-12 m^2, 2.7254e9 Pa^2) scipy's
+    pseudo-determinant treats the position direction as singular, so a position
+    innovation of 100 standard deviations does not change the likelihood.
+    """
+    from filterpy.stats import logpdf
+
+    S = np.diag([1e-12, 2.7254e9])
+    near = logpdf(np.array([0.0, 1e4]), cov=S)
+    far = logpdf(np.array([1e-4, 1e4]), cov=S)  # 100 sigma off in position
+    assert far == pytest.approx(near, abs=1e-9)
+    exact = -0.5 * (1e-4**2 / 1e-12)  # what the exact density loses
+    assert exact < -1e3
+
+
+def test_filterpy_baseline_only_for_ekf():
+    with pytest.raises(ParameterError, match="EKF"):
+        FilterpyIMM(BankSpec("imm-svsf-vbl"))
+
+
+def test_cli_bench_json(capsys):
+    rc = main(["bench", "--json", "--seconds", "0.03", "--repeats", "1", "--reference-steps", "5",
+               "--filterpy-steps", "5", "--quiet"])  # fmt: skip
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d) >= {"strategies", "filterpy_us_per_step", "speedup_vs_filterpy"}
+    assert all(STRATEGY_KEYS <= set(v) for v in d["strategies"].values())
+    assert d["speedup_vs_filterpy"] > 0
+
+
+def test_cli_bench_text_and_errors(capsys):
+    rc = main(["bench", "--seconds", "0.03", "--repeats", "1", "--reference-steps", "5", "--strategies",
+               "imm-ekf", "--no-filterpy", "--quiet"])  # fmt: skip
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "imm-ekf" in out and "us/step" in out
+    assert main(["bench", "--seconds", "-1"]) == 2
+    assert "--seconds" in capsys.readouterr().err
+
+
+def _base(n: int = 2000) -> pd.DataFrame:
+    k = np.arange(n)
+    return pd.DataFrame(
+        {
+            "t": k * 1e-4,
+            "omega_cmd": np.where((k // 500) % 2 == 0, 100.0, -100.0),
+            "position_m": 1e-3 * np.sin(k / 300.0) + 2e-6 * k,
+            "delta_p_pa": 1e5 * np.cos(k / 200.0),
+            "condition": 1 + (k // 250) % 9,
+        }
+    )
+
+
+def test_tiled_chunks_continuous_and_chunk_independent():
+    base = _base()
+    a = pd.concat(list(tiled_run_chunks(base, 0.7, chunk_rows=1234)), ignore_index=True)
+    b = pd.concat(list(tiled_run_chunks(base, 0.7, chunk_rows=7000)), ignore_index=True)
+    pd.testing.assert_frame_equal(a, b)
+    assert len(a) == 7000
+    np.testing.assert_allclose(np.diff(a["t"]), 1e-4, rtol=1e-9)
+    # position continuous at the joins: the step there equals the last step of the base
+    x = a["position_m"].to_numpy()
+    step_join = x[2000] - x[1999]
+    assert step_join == pytest.approx(base["position_m"].iloc[-1] - base["position_m"].iloc[-2], rel=1e-9)
+    # the rest repeats the base
+    np.testing.assert_array_equal(a["delta_p_pa"].to_numpy()[2000:4000], base["delta_p_pa"].to_numpy())
+
+
+def test_long_log_generate_and_parquet_agree(tmp_path):
+    """The same tiled log through memory and through Parquet + ehafdd.io gives the same decisions."""
+    out_g = tmp_path / "g.parquet"
+    out_p = tmp_path / "p.parquet"
+    kw = dict(strategy="imm-ekf", chunk_rows=7_000, decimate=50, base_s=9.0)
+    g = long_log_benchmark(2.0, source="generate", out=out_g, **kw)
+    p = long_log_benchmark(2.0, source="parquet", out=out_p, workdir=tmp_path, **kw)
+    assert g.samples == p.samples == 20_000
+    assert g.output_rows == p.output_rows == 400
+    assert g.peak_rss_mb > 0 and g.throughput_samples_per_s > 0 and g.realtime_factor > 0
+    dg, dp = pd.read_parquet(out_g), pd.read_parquet(out_p)
+    pd.testing.assert_frame_equal(dg, dp, check_exact=False, rtol=1e-9, atol=1e-12)
+    assert (g.final_condition, g.events) == (p.final_condition, p.events)
+    assert not list(tmp_path.glob("ehafdd-longlog-*"))  # the temporary input is removed
+
+
+def test_long_log_bad_source():
+    with pytest.raises(ParameterError, match="source"):
+        long_log_benchmark(1.0, source="csv")
+
+
+def test_machine_info_and_rss():
+    info = machine_info()
+    assert info["cpu_count"] >= 1 and info["numba"]
+    assert peak_rss_mb() > 10
+
+
+@pytest.mark.slow
+def test_cold_compile_time():
+    from ehafdd.bench import cold_compile_time
+
+    t = cold_compile_time(("imm-ekf",))
+    assert t["imm-ekf"] > 0
