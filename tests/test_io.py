@@ -472,3 +472,37 @@ def test_datetime_time_column_and_bom(tmp_path):
     with pytest.raises(DataError) as ei:
         read_log(p)
     one_line_error(ei, "'t'", "ISO 8601", "'yesterday'", "row 9")
+
+
+def test_parquet_column_types(tmp_path):
+    log = make_log()
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    base = pa.Table.from_pandas(log, preserve_index=False)
+    i_pos = base.schema.get_field_index("position_m")
+    i_cond = base.schema.get_field_index("condition")
+    ok = {
+        "f32": base.set_column(i_pos, "position_m", pa.array(log.position_m.astype("float32"))),
+        "str": base.set_column(i_pos, "position_m", pa.array(log.position_m.map(repr))),
+        "dict": base.set_column(i_cond, "condition", pa.array(log.condition.astype(str)).dictionary_encode()),
+        "timedelta": base.set_column(0, "t", pa.array(pd.to_timedelta(np.arange(N) * 100_000, unit="ns"))),
+    }
+    for name, tbl in ok.items():
+        pq.write_table(tbl, tmp_path / f"{name}.parquet")
+        df = read_log(tmp_path / f"{name}.parquet")
+        np.testing.assert_allclose(df.position_m, log.position_m, rtol=1e-6 if name == "f32" else 0)
+        np.testing.assert_array_equal(df.condition, log.condition)
+        np.testing.assert_allclose(df.t, np.arange(N) * 1e-4, atol=1e-12)
+    bad = {
+        "bool": (base.set_column(i_cond, "condition", pa.array(log.condition > 1)), "boolean"),
+        "datetime": (base.set_column(i_pos, "position_m", pa.array(pd.to_datetime(log.t, unit="s"))), "date-time"),
+        "list": (base.set_column(i_pos, "position_m", pa.array([[v] for v in log.position_m])), "non-numeric"),
+        "intnull": (base.set_column(i_cond, "condition", pa.array([None, *log.condition[1:]], pa.int64())), "NaN"),
+        "empty": (base.slice(0, 0), "no data rows"),
+    }
+    for name, (tbl, needle) in bad.items():
+        pq.write_table(tbl, tmp_path / f"{name}.parquet")
+        with pytest.raises(DataError) as ei:
+            read_log(tmp_path / f"{name}.parquet")
+        one_line_error(ei, f"{name}.parquet", needle)

@@ -773,6 +773,14 @@ class _Validator:
                 return secs
         if pd.api.types.is_bool_dtype(s.dtype):
             raise self.fail(canon, f"boolean values, expected numbers, at {_fmt_row(row0)}")
+        if isinstance(s.dtype, pd.DatetimeTZDtype) or pd.api.types.is_datetime64_any_dtype(s.dtype):
+            raise self.fail(canon, f"date-time values, expected numbers, at {_fmt_row(row0)}")
+        if pd.api.types.is_timedelta64_dtype(s.dtype):
+            if canon != "t":
+                raise self.fail(canon, f"time-span values, expected numbers, at {_fmt_row(row0)}")
+            secs = s.to_numpy(dtype="timedelta64[ns]").astype("int64").astype(float) / 1e9
+            secs[s.isna().to_numpy()] = np.nan
+            return secs
         if pd.api.types.is_numeric_dtype(s.dtype):
             a = s.to_numpy(dtype=float, na_value=np.nan)
         else:
