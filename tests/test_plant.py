@@ -191,8 +191,30 @@ def test_rig_is_not_the_filter_model(params):
 # ------------------------------------------------------------------ sensors and seeding
 
 
-def test_eq_6_8_on_simulated_test1_matches_thesis_R():
-    run = simulate("test1", seed=0)
+@pytest.fixture(scope="module")
+def test1_run():
+    return simulate("test1", seed=0)
+
+
+def test_test1_settles_on_the_rig_steady_states(test1_run):
+    """End of each normal-friction second of Test 1 against the algebraic steady state.
+
+    The first second starts from rest and ends on it (0.02 %).  After a reversal the former
+    high side stays above the 40 psi floor and relaxes only through the case drain (time
+    constant V0 / (beta C_ep) = 10 s), whose compressibility flow shifts the velocity by
+    about 0.5 % (docs/calibration.md, section 1)."""
+    run = test1_run
+    for k, leak, tol in ((0, 10.0, 2e-4), (1, 2.0, 1e-2), (2, 1.75, 1e-2)):
+        i = (k + 1) * 10000 - 1
+        ss = rig_steady_state(run.omega_cmd[i], leak, 0.0)
+        assert run.velocity_m_s[i] == pytest.approx(ss.velocity_m_s, rel=tol)
+        assert run.delta_p_true_pa[i] == pytest.approx(ss.delta_p_pa, rel=tol)
+    assert run.p_b_true_pa[9999] == pytest.approx(40 * PSI, abs=2e3)
+    assert run.p_a_true_pa[19999] > 40 * PSI + 1e4  # low side above the floor after the reversal
+
+
+def test_eq_6_8_on_simulated_test1_matches_thesis_R(test1_run):
+    run = test1_run
     r_dp = measurement_noise_cov(run.delta_p_pa, run.t, 1.1, 1.9)[0, 0]
     r_v = measurement_noise_cov(differentiate(run.position_m, 1e-4), run.t, 1.1, 1.9)[0, 0]
     assert r_dp == pytest.approx(2.7254e9, rel=0.06)  # Section 6.1

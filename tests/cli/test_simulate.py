@@ -85,3 +85,14 @@ def test_steady_state_rig_json(capsys):
     assert out["condition"] == 1
     assert out["velocity_m_s"] == pytest.approx(0.0317, abs=1e-3)  # Table 4-1, 10 V
     assert np.isfinite(out["delta_p_pa"])
+
+
+def test_rig_table_of_params_file_is_used(tmp_path, capsys):
+    from importlib import resources
+
+    f = tmp_path / "params.toml"
+    text = (resources.files("ehafdd") / "data" / "thesis.toml").read_text()
+    f.write_text(text + "\n[rig]\npump_displacement = 1.114e-6\n")
+    assert main(["steady-state", "--speed", "50", "--params", str(f), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["pump_flow_m3_s"] == pytest.approx(1.114e-6 * 50)
