@@ -32,68 +32,116 @@ from ..model import jacobian_components, step_components
 __all__ = ["run_imm_ekf", "run_imm_svsf", "PIVOT_FLOOR", "COND_WARN"]
 
 PIVOT_FLOOR = 1e-15
+#: Mixing weights below this are skipped (their terms are < 1e-200 relative).
+W_FLOOR = 1e-200
+#: Mode probabilities below this are set to 0 after normalisation.
+MU_FLOOR = 1e-250
 COND_WARN = 1e-13
 _LOG_2PI = math.log(2.0 * math.pi)
+#: LLVM fast-math flags: fused multiply-add and reciprocal division only (no NaN/inf assumptions).
+FASTMATH = {"contract", "arcp", "nsz"}
 
-_step = nb.njit(cache=True)(step_components)
-_jac = nb.njit(cache=True)(jacobian_components)
+_step = nb.njit(cache=True, fastmath=FASTMATH)(step_components)
+_jac = nb.njit(cache=True, fastmath=FASTMATH)(jacobian_components)
 
 
-@nb.njit(cache=True, inline="always")
-def _ldl_inv4(S, L, Dinv, Li, Si, stats):
-    """Square-root-free Cholesky S = L D L^T of a 4x4 SPD matrix (L unit lower).
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ldl_inv4(S, L, Dinv, Li, Si, stats, want_inverse):
+    """Square-root-free Cholesky S = L D L^T of a 4x4 SPD matrix (L unit lower), unrolled.
 
-    Fills L, Dinv = 1/D, Li = L^-1 (unit lower) and Si = S^-1 = L^-T D^-1 L^-1; returns
-    det(S) = prod D.  The pivots are tested in scaled form, D_jj / S_jj, which is the squared
-    pivot of the Cholesky factor of the equilibrated matrix diag(S)^-1/2 S diag(S)^-1/2
-    (LDL^T is exactly invariant under that diagonal scaling, so no square roots are needed).
+    Fills Dinv = 1/D, Li = L^-1 (unit lower) and, if ``want_inverse``, Si = S^-1 =
+    L^-T D^-1 L^-1; returns det(S) = prod D.  The pivots are tested in scaled form,
+    D_jj / S_jj, which is the squared pivot of the Cholesky factor of the equilibrated
+    matrix diag(S)^-1/2 S diag(S)^-1/2 (LDL^T is exactly invariant under that diagonal
+    scaling, so no square roots are needed).  ``L`` is unused (kept for the signature).
     """
-    minpiv = 1e300
-    det = 1.0
-    for j in range(4):
-        djj = S[j, j]
-        for k in range(j):
-            djj -= L[j, k] * L[j, k] / Dinv[k]
-        sjj = S[j, j]
-        if not sjj > 0.0:
-            stats[0] += 1
-            sjj = 1e-300
-        r = djj / sjj
-        if r < minpiv:
-            minpiv = r
-        if r < PIVOT_FLOOR:
-            djj = PIVOT_FLOOR * sjj
-        det *= djj
-        idj = 1.0 / djj
-        Dinv[j] = idj
-        L[j, j] = 1.0
-        for i in range(j + 1, 4):
-            s = S[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k] / Dinv[k]
-            L[i, j] = s * idj
+    S00 = S[0, 0]
+    S11 = S[1, 1]
+    S22 = S[2, 2]
+    S33 = S[3, 3]
+    if not (S00 > 0.0 and S11 > 0.0 and S22 > 0.0 and S33 > 0.0):
+        stats[0] += 1
+        S00 = max(S00, 1e-300)
+        S11 = max(S11, 1e-300)
+        S22 = max(S22, 1e-300)
+        S33 = max(S33, 1e-300)
+    minpiv = 1.0
+    D0 = S00
+    i0 = 1.0 / D0
+    L10 = S[1, 0] * i0
+    L20 = S[2, 0] * i0
+    L30 = S[3, 0] * i0
+    D1 = S11 - L10 * L10 * D0
+    r = D1 / S11
+    if r < minpiv:
+        minpiv = r
+    if r < PIVOT_FLOOR:
+        D1 = PIVOT_FLOOR * S11
+    i1 = 1.0 / D1
+    L21 = (S[2, 1] - L20 * L10 * D0) * i1
+    L31 = (S[3, 1] - L30 * L10 * D0) * i1
+    D2 = S22 - L20 * L20 * D0 - L21 * L21 * D1
+    r = D2 / S22
+    if r < minpiv:
+        minpiv = r
+    if r < PIVOT_FLOOR:
+        D2 = PIVOT_FLOOR * S22
+    i2 = 1.0 / D2
+    L32 = (S[3, 2] - L30 * L20 * D0 - L31 * L21 * D1) * i2
+    D3 = S33 - L30 * L30 * D0 - L31 * L31 * D1 - L32 * L32 * D2
+    r = D3 / S33
+    if r < minpiv:
+        minpiv = r
+    if r < PIVOT_FLOOR:
+        D3 = PIVOT_FLOOR * S33
+    i3 = 1.0 / D3
     if minpiv < PIVOT_FLOOR:
         stats[0] += 1
     elif minpiv < COND_WARN:
         stats[1] += 1
-    for j in range(4):
-        Li[j, j] = 1.0
-        for i in range(j + 1, 4):
-            s = -L[i, j]
-            for k in range(j + 1, i):
-                s -= L[i, k] * Li[k, j]
-            Li[i, j] = s
-    for i in range(4):
-        for j in range(i, 4):
-            s = 0.0
-            for k in range(j, 4):
-                s += Li[k, i] * Li[k, j] * Dinv[k]
-            Si[i, j] = s
-            Si[j, i] = s
-    return det
+    Dinv[0] = i0
+    Dinv[1] = i1
+    Dinv[2] = i2
+    Dinv[3] = i3
+    m10 = -L10
+    m21 = -L21
+    m20 = -L20 - L21 * m10
+    m32 = -L32
+    m31 = -L31 - L32 * m21
+    m30 = -L30 - L31 * m10 - L32 * m20
+    Li[1, 0] = m10
+    Li[2, 0] = m20
+    Li[2, 1] = m21
+    Li[3, 0] = m30
+    Li[3, 1] = m31
+    Li[3, 2] = m32
+    if want_inverse:
+        # Si = Li^T diag(1/D) Li
+        a30 = m30 * i3
+        a31 = m31 * i3
+        a32 = m32 * i3
+        a20 = m20 * i2
+        a21 = m21 * i2
+        Si[3, 3] = i3
+        Si[2, 3] = a32
+        Si[1, 3] = a31
+        Si[0, 3] = a30
+        Si[2, 2] = i2 + m32 * a32
+        Si[1, 2] = a21 + m31 * a32
+        Si[0, 2] = a20 + m30 * a32
+        Si[1, 1] = i1 + m21 * a21 + m31 * a31
+        Si[0, 1] = m10 * i1 + m20 * a21 + m30 * a31
+        Si[0, 0] = i0 + m10 * m10 * i1 + m20 * a20 + m30 * a30
+        Si[3, 2] = Si[2, 3]
+        Si[3, 1] = Si[1, 3]
+        Si[3, 0] = Si[0, 3]
+        Si[2, 1] = Si[1, 2]
+        Si[2, 0] = Si[0, 2]
+        Si[1, 0] = Si[0, 1]
+    return D0 * D1 * D2 * D3
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _maha4(e, Dinv, Li):
     """e^T S^-1 e = sum_i (L^-1 e)_i^2 / D_i."""
     w0 = e[0]
@@ -103,7 +151,7 @@ def _maha4(e, Dinv, Li):
     return w0 * w0 * Dinv[0] + w1 * w1 * Dinv[1] + w2 * w2 * Dinv[2] + w3 * w3 * Dinv[3]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _mix(n, Pi, mu, X, P, cbar, W, X0, P0, interacting):
     """Eqs. (2-47)/(2-48) (3-1, 3-2): predicted probabilities cbar and mixed initial conditions."""
     for j in range(n):
@@ -155,8 +203,8 @@ def _mix(n, Pi, mu, X, P, cbar, W, X0, P0, interacting):
         q33 = 0.0
         for i in range(n):
             w = W[i]
-            if w == 0.0:
-                continue
+            if w < W_FLOOR:
+                continue  # below 1e-200 the term cannot matter; skipping avoids subnormal arithmetic
             d0 = X[i, 0] - s0
             d1 = X[i, 1] - s1
             d2 = X[i, 2] - s2
@@ -189,7 +237,7 @@ def _mix(n, Pi, mu, X, P, cbar, W, X0, P0, interacting):
         P0[j, 3, 2] = q23
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _predict(j, u, coeffs, act, scheme, nsub, Q, X0, P0, xp, Pp):
     """Eqs. (3-3), (3-4), (3-6): x_pred = f(x0, u), P_pred = F P0 F^T + Q (F has a zero 4th column)."""
     x1 = X0[j, 0]
@@ -269,7 +317,7 @@ def _predict(j, u, coeffs, act, scheme, nsub, Q, X0, P0, xp, Pp):
     Pp[3, 2] = Pp[2, 3]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _joseph_full4(Pp, K, R, Pn, AP, KR):
     """Pn = (I - K) Pp (I - K)^T + K R K^T for H = I4 (eq. 2-44), any 4x4 gain."""
     for a in range(4):
@@ -290,7 +338,7 @@ def _joseph_full4(Pp, K, R, Pn, AP, KR):
             Pn[b, a] = s
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _joseph_diag4(Pp, k, R, Pn):
     """Joseph form for a diagonal gain diag(k) and H = I4: (1-k_a)(1-k_b)P_ab + k_a k_b R_ab."""
     for a in range(4):
@@ -300,7 +348,7 @@ def _joseph_diag4(Pp, k, R, Pn):
             Pn[b, a] = v
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _probabilities(n, cbar, ll, mu, stats):
     """Eq. (2-50)/(3-26) normalised as a log-sum-exp: mu_j = cbar_j exp(ll_j - max ll) / sum.
 
@@ -324,10 +372,11 @@ def _probabilities(n, cbar, ll, mu, stats):
         s += v
     inv = 1.0 / s
     for j in range(n):
-        mu[j] = mu[j] * inv
+        v = mu[j] * inv
+        mu[j] = v if v >= MU_FLOOR else 0.0  # flush below 1e-250 (no subnormals downstream)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _combine(k, n, mu, X, mu_out, x_out):
     """Eq. (2-51)/(3-27) (state only) and the outputs of sample k."""
     s0 = 0.0
@@ -347,7 +396,7 @@ def _combine(k, n, mu, X, mu_out, x_out):
     x_out[k, 3] = s3
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=FASTMATH)
 def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
                 X, P, E, mu, om_prev, stats, mu_out, x_out):  # fmt: skip
     """IMM (or independent bank) of EKFs, H = eq. (6-6), over a (T, 2) measurement array."""
@@ -427,7 +476,7 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
         om_prev[0] = omega[k]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=FASTMATH)
 def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, boundary, psi, gamma,
                  saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out):  # fmt: skip
     """IMM (or independent bank) of SVSFs (H = I4, eq. 6-7) over a (T, 4) measurement array."""
@@ -467,7 +516,7 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
                 ab[a] = abs(e[a]) + gamma * abs(E[j, a])
                 for b in range(4):
                     S[a, b] = Pp[a, b] + R[a, b]
-            det = _ldl_inv4(S, L, Dinv, Li, Si, stats)
+            det = _ldl_inv4(S, L, Dinv, Li, Si, stats, boundary != 0)
             maha = _maha4(e, Dinv, Li)
             if det > 1e-300 and det < 1e300:
                 logdet = math.log(det)
@@ -486,7 +535,7 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
             else:
                 if psi_shape == 0:
                     # diagonal of psi = S P^-1 diag(Abar): Abar_i (1 + [R P^-1]_ii)
-                    _ldl_inv4(Pp, L2, Dinv2, Li2, Pinv, stats)
+                    _ldl_inv4(Pp, L2, Dinv2, Li2, Pinv, stats, True)
                     for a in range(4):
                         s = 0.0
                         for c in range(4):
