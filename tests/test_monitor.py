@@ -230,6 +230,7 @@ def test_cli_file_level_and_option_errors(tmp_path, capsys, csv_path):
         ["monitor", str(csv_path), "--strategy", "imm-ekf", "--units", "position_m=parsec"],
         ["monitor", str(csv_path), "--strategy", "imm-ekf", "--columns", "pos=x"],
         ["monitor", "-", "--follow", "--strategy", "imm-ekf"],
+        ["monitor", str(csv_path), "--strategy", "imm-ekf", "--out", str(csv_path)],
         ["monitor", str(csv_path), "--strategy", "imm-ekf", "--out", str(tmp_path / "no" / "dir.parquet")],
     ):
         rc, _, err = _cli(argv, capsys)

@@ -96,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
         raise EhafddError(f"--row-group must be >= 1, got {args.row_group}")
     if args.follow and args.source == "-":
         raise EhafddError("--follow needs a file, not stdin (stdin is already followed)")
+    if args.out and args.source != "-" and os.path.abspath(args.out) == os.path.abspath(args.source):
+        raise EhafddError(f"--out {args.out} is the input log; choose another file")
     params = get_params(args)
     if args.check:
         return _check(args, params)
