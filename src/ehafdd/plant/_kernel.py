@@ -24,7 +24,52 @@ import math
 import numpy as np
 from numba import njit
 
-from .rig import IDX
+from .rig import FIELD_NAMES
+
+#: The RigParams field order the compiled code was written for.  numba's on-disk cache is
+#: keyed on this file, not on the values of the globals below, so a change of RigParams must
+#: come with a change here (which also invalidates the cache); a mismatch fails at import.
+_EXPECTED_FIELDS = (
+    "pump_displacement",
+    "piston_area",
+    "chamber_volume",
+    "mass",
+    "bulk_modulus",
+    "oil_density",
+    "discharge_coefficient",
+    "orifice_transition_pa",
+    "motor_max_speed",
+    "motor_bandwidth_hz",
+    "motor_damping",
+    "pump_crossport_laminar",
+    "pump_crossport_orifice",
+    "case_drain",
+    "accumulator_pressure",
+    "check_valve_conductance",
+    "check_valve_smoothing_pa",
+    "relief_pressure",
+    "relief_conductance",
+    "relief_smoothing_pa",
+    "leak_valve_gain",
+    "leak_valve_crack_volts",
+    "leak_valve_width_volts",
+    "leak_valve_exponent",
+    "friction_valve_area",
+    "friction_valve_close_volts",
+    "friction_valve_exponent",
+    "friction_valve_min_fraction",
+    "friction_valve_smoothing",
+    "friction_valve_laminar",
+    "aux_piston_area",
+    "seal_viscous",
+    "seal_coulomb",
+    "seal_static",
+    "stribeck_velocity",
+    "coulomb_velocity",
+)
+if FIELD_NAMES != _EXPECTED_FIELDS:  # pragma: no cover - guards against a stale numba cache
+    raise ImportError("ehafdd.plant._kernel: RigParams fields changed; update _EXPECTED_FIELDS")
+IDX = {n: i for i, n in enumerate(_EXPECTED_FIELDS)}
 
 _DP = IDX["pump_displacement"]
 _A = IDX["piston_area"]
