@@ -173,7 +173,9 @@ def _write_params(
         data["friction"][name]["a3_n"] = max(float(fit.a3), 0.0)
     if beta is not None:
         data["actuator"]["bulk_modulus_pa"] = float(beta)
-    data["meta"]["name"] = (data["meta"].get("name", "") + " (re-identified by ehafdd identify)").strip()
+    tag = " (re-identified by ehafdd identify)"
+    name = str(data["meta"].get("name", ""))
+    data["meta"]["name"] = name if name.endswith(tag) else (name + tag).strip()
     new = params_from_dict(data, source=path)
     Path(path).write_text(params_to_toml(new), encoding="utf-8")
 
