@@ -174,3 +174,17 @@ def test_steady_correct_probability_leaves_out_reversals() -> None:
     out = ex._score_runs([s], ex.ReproduceConfig(steady_window_s=0.05), include_start=False)
     assert out["mean_correct_probability"] == pytest.approx(0.6)
     assert out["mean_correct_probability_steady"] == pytest.approx(1.0)
+
+
+def test_correct_mode_probability_by_step() -> None:
+    # condition 2 for 6 samples; steps +50, +50, -80, -80, -80, +60 rad/s
+    T = 6
+    P = np.zeros((T, 3))
+    P[:, 1] = [0.2, 0.4, 0.9, 0.6, 0.9, 1.0]
+    P[:, 0] = 1 - P[:, 1]
+    omega = np.array([50.0, 50.0, -80.0, -80.0, -80.0, 60.0])
+    x = np.zeros((T, 4))
+    s = ex._Scored(P, P, x, x, np.full(T, 2), np.arange(T) * 0.1, x, 0.1, omega)
+    probs, speed = ex._correct_by_step(s)
+    np.testing.assert_allclose(probs, [0.3, 0.8, 1.0])
+    np.testing.assert_allclose(speed, [50.0, 80.0, 60.0])

@@ -186,3 +186,9 @@ def test_monte_carlo_mean_std_ignores_nan() -> None:
     np.testing.assert_array_equal(one.std, np.zeros((2, 2)))
     with pytest.raises(m.MetricsError):
         m.monte_carlo([])
+
+
+def test_switch_rate_hand_example() -> None:
+    # 10 samples at 0.1 s (1 s of data), decisions change 3 times
+    assert m.switch_rate([1, 1, 2, 2, 2, 1, 1, 3, 3, 3], np.arange(10) * 0.1) == pytest.approx(3.0)
+    assert m.switch_rate([4] * 10, np.arange(10) * 0.1) == 0.0

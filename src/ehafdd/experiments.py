@@ -53,6 +53,8 @@ Summary schema (``summary.json``)
 "test2": {...same...}, "test3": {"filtered"|"unfiltered": {strategy: test3-entry}}}``
 where an entry holds ``confusion`` (9x9, MC mean), ``confusion_std``,
 ``correct_mode_probability`` (9), ``mean_correct_probability`` (+ ``_std``),
+Test-2 entries also hold ``correct_mode_probability_by_step`` (9 x steps: mean correct-mode
+probability per input step of each single-condition run) and ``step_speed_rad_s``;
 ``correct_mode_probability_steady`` / ``mean_correct_probability_steady`` (the same
 leaving out ``steady_window_s`` after every change and input reversal),
 ``accuracy`` (+ ``_std``), ``accuracy_hysteresis``, ``rmse`` / ``rmse_std`` /
@@ -60,7 +62,8 @@ leaving out ``steady_window_s`` after every change and input reversal),
 change, MC mean), ``switches``, ``false_alarm_rate``, ``dx`` (DX-benchmark metrics),
 ``runtime_s`` and ``thesis`` (the thesis
 table name, confusion matrix, diagonal, mean and RMSE where printed).  A Test-3 entry
-holds ``mode_probability_mean_by_segment`` (13x9), ``leak_volts``,
+holds ``mode_probability_mean_by_segment`` (13x9), ``decision_switches_per_s_by_segment``
+(13, argmax changes of the raw probabilities per second), ``leak_volts``,
 ``segment_edges_s``, ``peak_leak_volts`` and ``thesis.peak_leak_volts``.
 """
 
@@ -436,6 +439,7 @@ def _score_runs(runs: Sequence[_Scored], cfg: ReproduceConfig, include_start: bo
             fa_den += nn
         dx_parts.append(mt.dx_metrics(r.smoothed, r.labels, r.t))
     dx = _combine_dx(dx_parts, runs)
+    by_step = [_correct_by_step(r) for r in runs] if include_start else []
     out: dict[str, Any] = {
         "confusion": cm,
         "accuracy": acc,
@@ -452,7 +456,22 @@ def _score_runs(runs: Sequence[_Scored], cfg: ReproduceConfig, include_start: bo
         "correct_mode_probability_steady": np.diagonal(cm_steady).copy(),
         "mean_correct_probability_steady": mt.mean_correct_probability(cm_steady),
     }
+    if by_step and len({len(b[0]) for b in by_step}) == 1:
+        out["correct_mode_probability_by_step"] = np.array([b[0] for b in by_step])
+        out["step_speed_rad_s"] = np.array(by_step[0][1])
     return out
+
+
+def _correct_by_step(r: _Scored) -> tuple[list[float], list[float]]:
+    """Mean correct-mode probability and mean |omega| per input step of a single-condition run."""
+    if r.omega is None:
+        return [], []
+    sg = np.sign(r.omega)
+    cuts = np.concatenate([[0], np.flatnonzero(sg[1:] != sg[:-1]) + 1, [r.t.size]])
+    c = int(r.labels[0]) - 1
+    probs = [float(r.probabilities[a:b, c].mean()) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+    speed = [float(np.abs(r.omega[a:b]).mean()) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+    return probs, speed
 
 
 def _combine_dx(parts: Sequence[mt.DXMetrics], runs: Sequence[_Scored]) -> dict[str, Any]:
@@ -501,7 +520,10 @@ def _aggregate(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "detection_delay_s",
         "isolation_delay_s",
         "runtime_s",
+        "correct_mode_probability_by_step",
     ):
+        if not all(key in p for p in per_seed):
+            continue
         st = mt.monte_carlo([p[key] for p in per_seed])
         out[key] = st.mean
         if key in ("confusion", "accuracy", "mean_correct_probability", "detection_delay_s", "isolation_delay_s"):
@@ -514,6 +536,8 @@ def _aggregate(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
         if key == "rmse":
             out["rmse_std"] = dict(zip(mt.STATE_NAMES, st.std.tolist(), strict=True))
     out["switches"] = first["switches"]
+    if "step_speed_rad_s" in first:
+        out["step_speed_rad_s"] = first["step_speed_rad_s"]
     dxk = [k for k in first["dx"] if k != "detection_delays_s"]
     out["dx"] = {k: float(mt.monte_carlo([p["dx"].get(k, np.nan) for p in per_seed]).mean) for k in dxk}
     if first["dx"]:
@@ -547,12 +571,22 @@ def _test3_entry(per_seed: Sequence[_Scored], scenario: Any, cfg: ReproduceConfi
     peaks = {nm: volts[int(np.nanargmax(means.mean[:, i]))] for i, nm in enumerate(names)}
     s0 = per_seed[0]
     rm = mt.monte_carlo([mt.rmse(s.state, s.measured) for s in per_seed]).mean
+    rates = []
+    for s in per_seed:
+        dec = mt.argmax_decisions(s.probabilities)
+        rates.append(
+            [
+                mt.switch_rate(dec[(s.t >= a) & (s.t < b)], s.t[(s.t >= a) & (s.t < b)])
+                for a, b in zip(edges[:-1], edges[1:], strict=True)
+            ]
+        )
     return {
         "mode_probability_mean_by_segment": means.mean,
         "mode_probability_mean_by_segment_std": means.std,
         "leak_volts": volts,
         "segment_edges_s": edges,
         "peak_leak_volts": peaks,
+        "decision_switches_per_s_by_segment": mt.monte_carlo(rates).mean,
         "rmse": dict(zip(mt.STATE_NAMES, rm.tolist(), strict=True)),
         "runtime_s": float(np.mean([s.runtime_s for s in per_seed])),
         "samples": int(s0.t.size),

@@ -63,6 +63,7 @@ __all__ = [
     "false_alarm_rate",
     "segment_means",
     "steady_mask",
+    "switch_rate",
     "nees",
     "nis",
     "chi2_interval",
@@ -426,6 +427,22 @@ def segment_means(probabilities: ArrayLike, t: ArrayLike, edges_s: Sequence[floa
         if sel.any():
             out[i] = p[sel].mean(axis=0)
     return out
+
+
+def switch_rate(decisions: ArrayLike, t: ArrayLike) -> float:
+    """Decision changes per second (a chattering measure, Section 6.3's FBL remark).
+
+    Parameters
+    ----------
+    decisions : array_like of int, shape (T,)
+    t : array_like, shape (T,)
+        Sample times [s]; the duration is ``T * dt``.
+    """
+    d = np.asarray(decisions)
+    tt = _times(t, d.shape[0])
+    if d.shape[0] < 2:
+        return float("nan")
+    return float(np.count_nonzero(d[1:] != d[:-1]) / (d.shape[0] * _dt(tt)))
 
 
 # --------------------------------------------------------------------------- consistency

@@ -838,6 +838,31 @@ def _delays_html(summary: dict[str, Any], test: str) -> str:
     )
 
 
+def _steps_html(summary: dict[str, Any]) -> str:
+    """Test 2: correct-mode probability per input step of each single-condition run."""
+    parts = []
+    for meas, by in summary.get("test2", {}).items():
+        for s in STRATEGY_LABELS:
+            e = by.get(s)
+            if not e or "correct_mode_probability_by_step" not in e:
+                continue
+            a = _arr(e["correct_mode_probability_by_step"])
+            speed = e.get("step_speed_rad_s", [])
+            header = ["true condition"] + [f"{k + 1}: {_f(v):.0f} rad/s" for k, v in enumerate(speed)]
+            rows = [
+                [_td(CONDITION_SHORT[i], "l"), *(_td(_pct(a[i, k])) for k in range(a.shape[1]))]
+                for i in range(a.shape[0])
+            ]
+            parts.append(f"<h3>{meas}, {STRATEGY_LABELS[s]}: correct-mode probability (%) per input step</h3>")
+            parts.append(_table(header, rows))
+    if not parts:
+        return ""
+    return (
+        "<p>Section 6.2 reports that IMM-EKF and IMM-SVSF (FBL) lose the major leakage during the 6th and 7th "
+        "seconds (the low-amplitude steps) while IMM-SVSF (VBL) keeps it.</p>" + "".join(parts)
+    )
+
+
 def _test3_html(summary: dict[str, Any]) -> str:
     parts = []
     for meas, by in summary.get("test3", {}).items():
@@ -847,12 +872,19 @@ def _test3_html(summary: dict[str, Any]) -> str:
                 continue
             a = _arr(e["mode_probability_mean_by_segment"])
             volts = e.get("leak_volts", [])
+            sw = e.get("decision_switches_per_s_by_segment") or [float("nan")] * a.shape[0]
             rows = [
-                [_td(f"{_f(volts[i]):g}", "l"), *(_td(_pct(a[i, j])) for j in range(3)), _td(_pct(np.nansum(a[i, 3:])))]
+                [
+                    _td(f"{_f(volts[i]):g}", "l"),
+                    *(_td(_pct(a[i, j])) for j in range(3)),
+                    _td(_pct(np.nansum(a[i, 3:]))),
+                    _td(_sci(sw[i])),
+                ]
                 for i in range(a.shape[0])
             ]
             parts.append(f"<h3>{meas}, {STRATEGY_LABELS[s]}: mean mode probability per leakage level</h3>")
-            parts.append(_table(["leak valve (V)", "NC (%)", "MinL (%)", "MajL (%)", "friction modes (%)"], rows))
+            head = ["leak valve (V)", "NC (%)", "MinL (%)", "MajL (%)", "friction modes (%)", "decision switches per s"]
+            parts.append(_table(head, rows))
             pk = e.get("peak_leak_volts", {})
             thpk = e.get("thesis", {}).get("peak_leak_volts", {})
             prow = [
@@ -925,6 +957,8 @@ def render_html(summary: dict[str, Any], plots: dict[str, list[tuple[str, bytes]
         parts.append(f"<h2 id='{test}'>{html.escape(TEST_TITLES[test])}</h2>")
         if test == "test3":
             parts.append(_test3_html(summary))
+        if test == "test2":
+            parts.append(_steps_html(summary))
         for meas in ("unfiltered", "filtered"):
             if meas not in summary[test] or test == "test3":
                 continue
