@@ -120,13 +120,13 @@ class FrequencyResponse:
             }
         )
 
-    def plot(self, ax: Any = None, f_max_hz: float | None = None, **kw: Any) -> Any:
-        """Bode magnitude on ``ax`` (created if None)."""
+    def plot(self, ax: Any = None, f_max_hz: float | None = None, min_coherence: float = 0.5, **kw: Any) -> Any:
+        """Bode magnitude on ``ax`` (created if None), bins with coherence >= ``min_coherence`` only."""
         import matplotlib.pyplot as plt
 
         if ax is None:
             _, ax = plt.subplots(figsize=(7, 4))
-        m = self.freq_hz > 0
+        m = (self.freq_hz > 0) & (self.coherence >= min_coherence)
         if f_max_hz is not None:
             m &= self.freq_hz <= f_max_hz
         ax.semilogx(self.freq_hz[m], self.magnitude_db[m], label=self.label or None, **kw)
