@@ -23,6 +23,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ehafdd.cli import main
+from ehafdd.errors import DataError
 from ehafdd.imm import diagnose
 from ehafdd.io.stream import ConditionMonitor, _schmitt, run_monitor
 from ehafdd.metrics import argmax_decisions
@@ -338,3 +339,35 @@ def test_follow_sigterm_finalises_output(run_df, tmp_path):
     df = pd.read_parquet(out)
     assert len(df) == 40 and summary["output_rows"] == 40
     np.testing.assert_array_equal(df.t, run_df.t[:4000:100])
+
+
+@pytest.mark.parametrize("what", ["truncate", "replace", "remove"])
+def test_follow_detects_truncation_and_rotation(run_df, tmp_path, what):
+    from ehafdd.io import iter_csv_follow
+
+    path = tmp_path / "live.csv"
+    path.write_text(run_df.iloc[:200].to_csv(index=False, float_format="%.17g"))
+
+    def tamper():
+        time.sleep(0.4)
+        if what == "truncate":
+            with open(path, "w") as fh:
+                fh.write("t,omega_cmd\n")
+        elif what == "replace":
+            new = tmp_path / "new.csv"
+            new.write_text(run_df.iloc[:10].to_csv(index=False))
+            os.replace(new, path)
+        else:
+            path.unlink()
+
+    th = threading.Thread(target=tamper)
+    th.start()
+    rows = 0
+    with pytest.raises(DataError) as ei:
+        for chunk in iter_csv_follow(path, 100, poll_s=0.02, flush_s=0.05, idle_timeout_s=5):
+            rows += len(chunk)
+    th.join()
+    msg = str(ei.value)
+    assert "\n" not in msg and str(path) in msg
+    assert {"truncate": "shrank", "replace": "replaced", "remove": "removed"}[what] in msg
+    assert rows == 200  # everything before the change was delivered

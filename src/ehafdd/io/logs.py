@@ -1341,30 +1341,59 @@ def iter_csv_follow(
     opts = _Options.make(
         columns, units, delimiter, resample, missing, sample_time_s, rate_tol, jitter_tol, limits, 0, params
     )
-    fh = _open_text(path, name)
+    try:
+        fh = open(path, "rb")  # bytes: exact positions for the truncation check; lines decoded one by one
+    except FileNotFoundError:
+        raise DataError(f"{name}: file not found") from None
+    except OSError as exc:
+        raise DataError(f"{name}: cannot open: {exc.strerror}") from None
     try:
         last_growth = time.monotonic()
-        pending = ""
+        pending = b""
+        n_lines = 0
+
+        def check_same_file() -> None:
+            try:
+                st = os.stat(path)
+            except FileNotFoundError:
+                raise DataError(f"{name}: file was removed while following") from None
+            if st.st_ino != os.fstat(fh.fileno()).st_ino:
+                raise DataError(f"{name}: file was replaced while following (log rotation?); restart on the new file")
+            if st.st_size < fh.tell():
+                raise DataError(
+                    f"{name}: file shrank from {fh.tell()} to {st.st_size} bytes while following (truncated?)"
+                )
+
+        def decode(raw: bytes) -> str:
+            nonlocal n_lines
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise DataError(
+                    f"{name}: not a UTF-8 text (CSV) file: cannot decode line {n_lines + 1} (byte {exc.start})"
+                ) from None
+            if n_lines == 0:
+                text = text.lstrip("\ufeff")
+            n_lines += 1
+            return text.replace("\r\n", "\n")
 
         def read_line() -> str | None:
             """Next complete line, or None when none is available yet (or on idle timeout: '')."""
             nonlocal last_growth, pending
             while True:
-                try:
-                    part = fh.readline()
-                except UnicodeDecodeError as exc:
-                    raise DataError(f"{name}: not a UTF-8 text (CSV) file: cannot decode byte {exc.start}") from None
+                part = fh.readline()
                 if part:
                     last_growth = time.monotonic()
                     pending += part
-                    if pending.endswith("\n"):
-                        line, pending = pending, ""
-                        return line
+                    if pending.endswith(b"\n"):
+                        line, pending = pending, b""
+                        return decode(line)
                     continue
+                check_same_file()
                 if idle_timeout_s is not None and time.monotonic() - last_growth > idle_timeout_s:
                     if pending:
-                        line, pending = pending + "\n", ""
-                        return line
+                        line, pending = pending + b"\n", b""
+                        return decode(line)
                     return ""
                 return None
 
