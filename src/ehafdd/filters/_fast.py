@@ -65,39 +65,40 @@ def _ldl_inv4(S, L, Dinv, Li, Si, stats, want_inverse):
         S11 = max(S11, 1e-300)
         S22 = max(S22, 1e-300)
         S33 = max(S33, 1e-300)
-    minpiv = 1.0
+    bad = False  # a scaled pivot D_jj / S_jj below PIVOT_FLOOR (tested without divisions)
+    weak = False  # ... or below COND_WARN
     D0 = S00
     i0 = 1.0 / D0
     L10 = S[1, 0] * i0
     L20 = S[2, 0] * i0
     L30 = S[3, 0] * i0
     D1 = S11 - L10 * L10 * D0
-    r = D1 / S11
-    if r < minpiv:
-        minpiv = r
-    if r < PIVOT_FLOOR:
-        D1 = PIVOT_FLOOR * S11
+    if D1 < COND_WARN * S11:
+        weak = True
+        if D1 < PIVOT_FLOOR * S11:
+            bad = True
+            D1 = PIVOT_FLOOR * S11
     i1 = 1.0 / D1
     L21 = (S[2, 1] - L20 * L10 * D0) * i1
     L31 = (S[3, 1] - L30 * L10 * D0) * i1
     D2 = S22 - L20 * L20 * D0 - L21 * L21 * D1
-    r = D2 / S22
-    if r < minpiv:
-        minpiv = r
-    if r < PIVOT_FLOOR:
-        D2 = PIVOT_FLOOR * S22
+    if D2 < COND_WARN * S22:
+        weak = True
+        if D2 < PIVOT_FLOOR * S22:
+            bad = True
+            D2 = PIVOT_FLOOR * S22
     i2 = 1.0 / D2
     L32 = (S[3, 2] - L30 * L20 * D0 - L31 * L21 * D1) * i2
     D3 = S33 - L30 * L30 * D0 - L31 * L31 * D1 - L32 * L32 * D2
-    r = D3 / S33
-    if r < minpiv:
-        minpiv = r
-    if r < PIVOT_FLOOR:
-        D3 = PIVOT_FLOOR * S33
+    if D3 < COND_WARN * S33:
+        weak = True
+        if D3 < PIVOT_FLOOR * S33:
+            bad = True
+            D3 = PIVOT_FLOOR * S33
     i3 = 1.0 / D3
-    if minpiv < PIVOT_FLOOR:
+    if bad:
         stats[0] += 1
-    elif minpiv < COND_WARN:
+    elif weak:
         stats[1] += 1
     Dinv[0] = i0
     Dinv[1] = i1
@@ -479,7 +480,11 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
 @nb.njit(cache=True, fastmath=FASTMATH)
 def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, boundary, psi, gamma,
                  saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out):  # fmt: skip
-    """IMM (or independent bank) of SVSFs (H = I4, eq. 6-7) over a (T, 4) measurement array."""
+    """IMM (or independent bank) of SVSFs (H = I4, eq. 6-7) over a (T, 4) measurement array.
+
+    Each sample is processed in phases over all modes (predict, factorise, update) so that the
+    latency chains of different modes overlap in the CPU.
+    """
     T = z.shape[0]
     n = coeffs.shape[0]
     cbar = np.empty(n)
@@ -487,18 +492,18 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
     W = np.empty(n)
     X0 = np.empty((n, 4))
     P0 = np.empty((n, 4, 4))
-    xp = np.empty(4)
-    Pp = np.empty((4, 4))
+    XP = np.empty((n, 4))
+    PP = np.empty((n, 4, 4))
+    EE = np.empty((n, 4))
+    DI = np.empty((n, 4))
+    LI = np.zeros((n, 4, 4))
+    SI = np.empty((n, 4, 4))
     S = np.empty((4, 4))
-    Si = np.empty((4, 4))
     L = np.zeros((4, 4))
-    Li = np.zeros((4, 4))
     L2 = np.zeros((4, 4))
     Li2 = np.zeros((4, 4))
     Pinv = np.empty((4, 4))
-    Dinv = np.empty(4)
     Dinv2 = np.empty(4)
-    e = np.empty(4)
     ab = np.empty(4)
     wid = np.empty(4)
     kd = np.empty(4)
@@ -506,29 +511,36 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
     AP = np.empty((4, 4))
     KR = np.empty((4, 4))
     c_log2pi = 4.0 * _LOG_2PI
+    want_si = boundary != 0
     for k in range(T):
         u = om_prev[0]
         _mix(n, Pi, mu, X, P, cbar, W, X0, P0, interacting)
-        for j in range(n):
-            _predict(j, u, coeffs, act, scheme, nsub, Q, X0, P0, xp, Pp)
+        for j in range(n):  # eqs. (3-10)/(3-12): a priori step
+            _predict(j, u, coeffs, act, scheme, nsub, Q, X0, P0, XP[j], PP[j])
+        for j in range(n):  # eqs. (3-11)/(3-12), likelihood (3-25 corrected)
+            Pp = PP[j]
             for a in range(4):
-                e[a] = z[k, a] - xp[a]
-                ab[a] = abs(e[a]) + gamma * abs(E[j, a])
+                EE[j, a] = z[k, a] - XP[j, a]
                 for b in range(4):
                     S[a, b] = Pp[a, b] + R[a, b]
-            det = _ldl_inv4(S, L, Dinv, Li, Si, stats, boundary != 0)
-            maha = _maha4(e, Dinv, Li)
+            det = _ldl_inv4(S, L, DI[j], LI[j], SI[j], stats, want_si)
+            maha = _maha4(EE[j], DI[j], LI[j])
             if det > 1e-300 and det < 1e300:
                 logdet = math.log(det)
             else:
                 logdet = 0.0
                 for a in range(4):
-                    logdet -= math.log(Dinv[a])
+                    logdet -= math.log(DI[j, a])
             ll[j] = -0.5 * (maha + logdet + c_log2pi)
+        for j in range(n):  # gains (eqs. 3-13 / 3-20, 3-21 corrected), update, Joseph covariance
+            Pp = PP[j]
+            Si = SI[j]
+            for a in range(4):
+                ab[a] = abs(EE[j, a]) + gamma * abs(E[j, a])
             diag_gain = True
             if boundary == 0:
                 for a in range(4):
-                    den = abs(e[a])
+                    den = abs(EE[j, a])
                     if psi[a] > den:
                         den = psi[a]
                     kd[a] = ab[a] / den
@@ -555,7 +567,7 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
                     n_out = 4
                 if n_out == 4:
                     for a in range(4):
-                        den = abs(e[a])
+                        den = abs(EE[j, a])
                         if psi[a] > den:
                             den = psi[a]
                         kd[a] = ab[a] / den
@@ -565,7 +577,7 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
                         if saturation == 0 and wid[a] >= psi[a]:
                             for b in range(4):
                                 K[a, b] = 0.0
-                            den = abs(e[a])
+                            den = abs(EE[j, a])
                             if psi[a] > den:
                                 den = psi[a]
                             K[a, a] = ab[a] / den
@@ -577,13 +589,13 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
                                 K[a, b] = s
             if diag_gain:
                 for a in range(4):
-                    X[j, a] = xp[a] + kd[a] * e[a]
+                    X[j, a] = XP[j, a] + kd[a] * EE[j, a]
                 _joseph_diag4(Pp, kd, R, P[j])
             else:
                 for a in range(4):
-                    s = xp[a]
+                    s = XP[j, a]
                     for b in range(4):
-                        s += K[a, b] * e[b]
+                        s += K[a, b] * EE[j, b]
                     X[j, a] = s
                 _joseph_full4(Pp, K, R, P[j], AP, KR)
             for a in range(4):
