@@ -504,7 +504,9 @@ def _parquet_source(path: Any, name: str, chunk_rows: int) -> _Source:
     import pyarrow.parquet as pq
 
     try:
-        pf = pq.ParquetFile(path, page_checksum_verification=True)
+        # pre_buffer=False: with Arrow's default pre-buffering, iter_batches keeps the buffered
+        # ranges of every row group read so far (memory grows with the file: ~0.6 GB per hour of 10 kHz data)
+        pf = pq.ParquetFile(path, page_checksum_verification=True, pre_buffer=False)
         names = list(pf.schema_arrow.names)
     except FileNotFoundError:
         raise DataError(f"{name}: file not found") from None
