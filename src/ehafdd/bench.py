@@ -61,6 +61,7 @@ __all__ = [
     "StrategyTiming",
     "BenchResult",
     "bench_measurements",
+    "Timing",
     "time_fast",
     "time_reference",
     "FilterpyIMM",
@@ -69,6 +70,7 @@ __all__ = [
     "cold_compile_time",
     "peak_rss_mb",
     "machine_info",
+    "code_version",
     "LongLogResult",
     "tiled_run_chunks",
     "write_tiled_parquet",
@@ -114,7 +116,24 @@ def machine_info() -> dict[str, Any]:
         info["load_average_1min"] = os.getloadavg()[0]
     except OSError:
         pass
+    info.update(code_version())
     return info
+
+
+def code_version() -> dict[str, Any]:
+    """Git commit of the source tree and whether the numerical core (filters, imm, model) has local changes.
+
+    Empty when the package is not in a git checkout.
+    """
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=5, check=True).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--", "filters", "imm.py", "model.py"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    return {"git_commit": head, "core_modified": bool(dirty)}
 
 
 def bench_measurements(
@@ -141,55 +160,38 @@ def bench_measurements(
     return measurements_from_run(run, filtered=filtered)
 
 
-def _best_of(fn: Callable[[], Any], repeats: int) -> float:
-    best = float("inf")
-    for _ in range(max(int(repeats), 1)):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 @dataclass(frozen=True)
-class _Timing:
-    seconds: float
-    first_call_s: float
+class Timing:
+    """One timed run: wall time (:func:`time.perf_counter`), CPU time of this process
+    (:func:`time.process_time`, insensitive to other processes on a shared machine) and
+    the mode probabilities it produced."""
+
+    wall_s: float
+    cpu_s: float
     mu: NDArray[np.float64]
 
 
-def time_fast(spec: Any, omega: NDArray, z: NDArray, repeats: int = 5, interacting: bool = True) -> _Timing:
-    """Best wall time of the numba fast path over the whole of ``omega``/``z`` (fresh bank each run).
+def _timed(run: Callable[[], NDArray]) -> Timing:
+    w0 = time.perf_counter()
+    c0 = time.process_time()
+    mu = run()
+    return Timing(time.perf_counter() - w0, time.process_time() - c0, mu)
 
-    ``first_call_s`` is the first call of this process on the same data (includes
-    compiling or loading the numba cache).
-    """
+
+def time_fast(spec: Any, omega: NDArray, z: NDArray, interacting: bool = True) -> Timing:
+    """One run of the numba fast path over ``omega``/``z`` on a fresh bank (construction not timed)."""
     from .imm import IMMRunner
 
-    t0 = time.perf_counter()
-    mu, _ = IMMRunner(spec, fast=True, interacting=interacting).process_measurements(omega, z)
-    first = time.perf_counter() - t0
-
-    def once() -> None:
-        IMMRunner(spec, fast=True, interacting=interacting).process_measurements(omega, z)
-
-    # construction of the runner is excluded: time it separately and subtract its best
-    build = _best_of(lambda: IMMRunner(spec, fast=True, interacting=interacting), repeats)
-    best = max(_best_of(once, repeats) - build, 1e-12)
-    return _Timing(best, first, mu)
+    r = IMMRunner(spec, fast=True, interacting=interacting)
+    return _timed(lambda: r.process_measurements(omega, z)[0])
 
 
-def time_reference(spec: Any, omega: NDArray, z: NDArray, repeats: int = 1, interacting: bool = True) -> _Timing:
-    """Best wall time of the NumPy reference over ``omega``/``z`` (a short slice: ~4 ms per sample)."""
+def time_reference(spec: Any, omega: NDArray, z: NDArray, interacting: bool = True) -> Timing:
+    """One run of the NumPy reference over ``omega``/``z`` (use a short slice: ~1-5 ms per sample)."""
     from .imm import IMMRunner
 
-    out: list[NDArray] = []
-
-    def once() -> None:
-        out.append(IMMRunner(spec, fast=False, interacting=interacting).process_measurements(omega, z)[0])
-
-    build = _best_of(lambda: IMMRunner(spec, fast=False, interacting=interacting), repeats)
-    best = max(_best_of(once, repeats) - build, 1e-12)
-    return _Timing(best, float("nan"), out[-1])
+    r = IMMRunner(spec, fast=False, interacting=interacting)
+    return _timed(lambda: r.process_measurements(omega, z)[0])
 
 
 class FilterpyIMM:
@@ -290,16 +292,10 @@ class FilterpyIMM:
         return mu, xs
 
 
-def time_filterpy(spec: Any, omega: NDArray, z: NDArray, repeats: int = 1) -> _Timing:
-    """Best wall time of :class:`FilterpyIMM` over ``omega``/``z`` (~1-2 ms per sample)."""
-    out: list[NDArray] = []
-
-    def once() -> None:
-        out.append(FilterpyIMM(spec).run(omega, z)[0])
-
-    build = _best_of(lambda: FilterpyIMM(spec), repeats)
-    best = max(_best_of(once, repeats) - build, 1e-12)
-    return _Timing(best, float("nan"), out[-1])
+def time_filterpy(spec: Any, omega: NDArray, z: NDArray) -> Timing:
+    """One run of :class:`FilterpyIMM` over ``omega``/``z`` (~1-5 ms per sample; construction not timed)."""
+    f = FilterpyIMM(spec)
+    return _timed(lambda: f.run(omega, z)[0])
 
 
 def filterpy_available() -> bool:
@@ -334,6 +330,8 @@ class StrategyTiming:
         Samples timed.
     max_abs_diff_vs_reference : float
         max |mu_fast - mu_reference| over the reference slice (the two must agree).
+    fast_cpu_us_per_step, reference_cpu_us_per_step : float
+        The same timings in CPU time of this process (:func:`time.process_time`).
     """
 
     strategy: str
@@ -346,6 +344,8 @@ class StrategyTiming:
     reference_steps: int
     fast_steps: int
     max_abs_diff_vs_reference: float
+    fast_cpu_us_per_step: float = float("nan")
+    reference_cpu_us_per_step: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -365,6 +365,8 @@ class BenchResult:
     filterpy_exact_max_abs_diff : float or None
         The same with the exact Gaussian likelihood (``FilterpyIMM(exact_likelihood=True)``)
         over the first ``min(filterpy_steps, 300)`` samples: the baseline is the same IMM.
+    filterpy_cpu_us_per_step : float or None
+        filterpy time per step in CPU time of this process.
     filterpy_steps : int
     seconds : float
         Simulated seconds of data (fast path).
@@ -378,6 +380,7 @@ class BenchResult:
     speedup_vs_filterpy: float | None
     filterpy_max_abs_diff: float | None
     filterpy_exact_max_abs_diff: float | None
+    filterpy_cpu_us_per_step: float | None
     filterpy_steps: int
     seconds: float
     sample_time_s: float
@@ -395,6 +398,7 @@ class BenchResult:
             "speedup_vs_filterpy": self.speedup_vs_filterpy,
             "filterpy_max_abs_diff": self.filterpy_max_abs_diff,
             "filterpy_exact_max_abs_diff": self.filterpy_exact_max_abs_diff,
+            "filterpy_cpu_us_per_step": self.filterpy_cpu_us_per_step,
             "filterpy_steps": self.filterpy_steps,
             "seconds": self.seconds,
             "sample_time_s": self.sample_time_s,
@@ -416,18 +420,19 @@ class BenchResult:
             f"{self.seconds:g} s of 10 kHz data (test1, 9 conditions), 9 modes, best of {self.repeats}; "
             f"{self.machine.get('cpu', '?')}, 1 thread",
             f"{'strategy':<14}{'reference':>12}{'fast':>10}{'ref/fast':>10}{'RTF fast':>10}{'RTF ref':>9}"
-            f"{'compile':>9}",
-            f"{'':<14}{'[us/step]':>12}{'[us/step]':>10}{'':>10}{'[x]':>10}{'[x]':>9}{'[s]':>9}",
+            f"{'compile':>9}{'fast CPU':>10}",
+            f"{'':<14}{'[us/step]':>12}{'[us/step]':>10}{'':>10}{'[x]':>10}{'[x]':>9}{'[s]':>9}{'[us/step]':>10}",
         ]
         for name, v in self.strategies.items():
             lines.append(
                 f"{name:<14}{v.reference_us_per_step:>12.1f}{v.fast_us_per_step:>10.2f}{v.speedup_vs_reference:>10.0f}"
                 f"{v.realtime_factor:>10.1f}{v.reference_realtime_factor:>9.3f}{v.compile_time_s:>9.2f}"
+                f"{v.fast_cpu_us_per_step:>10.2f}"
             )
         if self.filterpy_us_per_step is not None:
             fp = self.filterpy_us_per_step
             lines.append(
-                f"filterpy IMM of 9 EKFs: {fp:.1f} us/step (RTF {100.0 / fp * (self.sample_time_s / 1e-4):.3f}x); "
+                f"filterpy IMM of 9 EKFs: {fp:.1f} us/step (CPU {self.filterpy_cpu_us_per_step or float('nan'):.1f}; RTF {100.0 / fp * (self.sample_time_s / 1e-4):.3f}x); "
                 f"ehafdd fast IMM-EKF is {self.speedup_vs_filterpy:.0f}x faster"
             )
             if self.filterpy_max_abs_diff is not None and self.filterpy_exact_max_abs_diff is not None:
@@ -463,8 +468,9 @@ def run_benchmark(
         Simulated seconds of 10 kHz data for the fast path (the whole of it is timed).
     strategies : sequence of str
     repeats : int
-        Best of ``repeats`` for the fast path (the reference and filterpy: best of
-        ``max(1, repeats // 3)``).
+        Rounds; in each, every implementation runs once (so that the machine's load
+        changes affect all alike); the best round is kept.  The reference and filterpy run
+        in the first ``max(1, repeats // 2)`` rounds only.
     reference_steps, filterpy_steps : int
         Length of the slice (from the start of the same data) for the reference and
         filterpy; their time is scaled per step.
@@ -500,53 +506,69 @@ def run_benchmark(
     T = meas.omega.shape[0]
     nref = min(int(reference_steps), T)
     nfp = min(int(filterpy_steps), T)
-    slow_repeats = max(1, int(repeats) // 3)
+    slow_repeats = max(1, int(repeats) // 2)
+    specs = {st: BankSpec(st, p) for st in strategies}
+    om = np.ascontiguousarray(meas.omega)
+    zs = {st: np.ascontiguousarray(meas.z(sp.kind)) for st, sp in specs.items()}
+    if use_fp and "imm-ekf" not in specs:
+        specs_fp = BankSpec("imm-ekf", p)
+        zs["imm-ekf"] = np.ascontiguousarray(meas.z("ekf"))
+    else:
+        specs_fp = specs.get("imm-ekf")
+    fast_names = list(specs) + (["imm-ekf"] if use_fp and "imm-ekf" not in specs else [])
+    first: dict[str, Timing] = {}
+    best: dict[str, list[float]] = {}  # name -> [wall, cpu]
+    mus: dict[str, NDArray] = {}
+
+    def keep(name: str, t: Timing, n: int) -> None:
+        b = best.setdefault(name, [np.inf, np.inf])
+        b[0] = min(b[0], t.wall_s / n)
+        b[1] = min(b[1], t.cpu_s / n)
+        mus[name] = t.mu
+
+    # first calls: numba compiles or loads its cache; then steady rounds, every implementation once per
+    # round, so that a change in the machine's load affects all of them alike (ratios stay meaningful)
+    for st in fast_names:
+        first[st] = time_fast(specs.get(st, specs_fp), om, zs[st])
+    for rnd in range(int(repeats)):
+        say(f"round {rnd + 1}/{repeats}: fast path {T} steps x {len(fast_names)}"
+            + (f", reference {nref} steps, filterpy {nfp} steps" if rnd < slow_repeats else ""))  # fmt: skip
+        for st in fast_names:
+            keep("fast:" + st, time_fast(specs.get(st, specs_fp), om, zs[st]), T)
+            if rnd < slow_repeats and st in specs:
+                keep("ref:" + st, time_reference(specs[st], om[:nref], zs[st][:nref]), nref)
+        if use_fp and rnd < slow_repeats:
+            assert specs_fp is not None
+            keep("filterpy", time_filterpy(specs_fp, om[:nfp], zs["imm-ekf"][:nfp]), nfp)
     out: dict[str, StrategyTiming] = {}
-    mu_ekf_fast = None
-    for s in strategies:
-        spec = BankSpec(s, p)
-        z = np.ascontiguousarray(meas.z(spec.kind))
-        om = np.ascontiguousarray(meas.omega)
-        say(f"{s}: fast path, {T} steps x {repeats}")
-        fast = time_fast(spec, om, z, repeats)
-        # steady time of a call as long as the first one: first - steady = compile / cache load
-        compile_s = max(fast.first_call_s - fast.seconds, 0.0)
-        say(f"{s}: NumPy reference, {nref} steps")
-        ref = time_reference(spec, om[:nref], z[:nref], slow_repeats)
-        f_us = fast.seconds / T * 1e6
-        r_us = ref.seconds / nref * 1e6
-        out[s] = StrategyTiming(
-            strategy=s,
+    for st in strategies:
+        f_us = best["fast:" + st][0] * 1e6
+        r_us = best["ref:" + st][0] * 1e6
+        out[st] = StrategyTiming(
+            strategy=st,
             reference_us_per_step=r_us,
             fast_us_per_step=f_us,
             realtime_factor=dt / (f_us * 1e-6),
             reference_realtime_factor=dt / (r_us * 1e-6),
             speedup_vs_reference=r_us / f_us,
-            compile_time_s=compile_s,
+            compile_time_s=max(first[st].wall_s - best["fast:" + st][0] * T, 0.0),
             reference_steps=nref,
             fast_steps=T,
-            max_abs_diff_vs_reference=float(np.max(np.abs(fast.mu[:nref] - ref.mu))),
+            max_abs_diff_vs_reference=float(np.max(np.abs(mus["fast:" + st][:nref] - mus["ref:" + st]))),
+            fast_cpu_us_per_step=best["fast:" + st][1] * 1e6,
+            reference_cpu_us_per_step=best["ref:" + st][1] * 1e6,
         )
-        if s == "imm-ekf":
-            mu_ekf_fast = fast.mu
-    fp_us = fp_speed = fp_diff = fp_exact = None
+    fp_us = fp_cpu = fp_speed = fp_diff = fp_exact = None
     if use_fp:
-        spec = BankSpec("imm-ekf", p)
-        say(f"filterpy IMM of 9 EKFs, {nfp} steps")
-        fp = time_filterpy(spec, meas.omega[:nfp], meas.z("ekf")[:nfp], slow_repeats)
-        fp_us = fp.seconds / nfp * 1e6
-        if "imm-ekf" in out:
-            fp_speed = fp_us / out["imm-ekf"].fast_us_per_step
-            assert mu_ekf_fast is not None
-            fp_diff = float(np.max(np.abs(fp.mu - mu_ekf_fast[:nfp])))
-        else:
-            ekf_fast = time_fast(spec, np.ascontiguousarray(meas.omega), np.ascontiguousarray(meas.z("ekf")), repeats)
-            fp_speed = fp_us / (ekf_fast.seconds / T * 1e6)
-            fp_diff = float(np.max(np.abs(fp.mu - ekf_fast.mu[:nfp])))
-            mu_ekf_fast = ekf_fast.mu
+        assert specs_fp is not None
+        fp_us = best["filterpy"][0] * 1e6
+        fp_cpu = best["filterpy"][1] * 1e6
+        fp_speed = best["filterpy"][0] / best["fast:imm-ekf"][0]
+        mu_ekf_fast = mus["fast:imm-ekf"]
+        fp_diff = float(np.max(np.abs(mus["filterpy"] - mu_ekf_fast[:nfp])))
         nex = min(nfp, 300)
         say(f"filterpy IMM with the exact likelihood, {nex} steps (agreement check)")
-        mu_ex = FilterpyIMM(spec, exact_likelihood=True).run(meas.omega[:nex], meas.z("ekf")[:nex])[0]
+        mu_ex = FilterpyIMM(specs_fp, exact_likelihood=True).run(om[:nex], zs["imm-ekf"][:nex])[0]
         fp_exact = float(np.max(np.abs(mu_ex - mu_ekf_fast[:nex])))
     return BenchResult(
         strategies=out,
@@ -554,6 +576,7 @@ def run_benchmark(
         speedup_vs_filterpy=fp_speed,
         filterpy_max_abs_diff=fp_diff,
         filterpy_exact_max_abs_diff=fp_exact,
+        filterpy_cpu_us_per_step=fp_cpu,
         filterpy_steps=nfp if use_fp else 0,
         seconds=T * dt,
         sample_time_s=dt,
