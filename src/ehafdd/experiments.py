@@ -563,33 +563,44 @@ def _thesis_block(test: str, meas: str, strat: str) -> dict[str, Any]:
     return blk
 
 
-def _test3_entry(per_seed: Sequence[_Scored], scenario: Any, cfg: ReproduceConfig) -> dict[str, Any]:
+def _test3_edges(scenario: Any) -> tuple[NDArray[np.float64], list[float]]:
+    """Segment edges [s] and leakage-valve levels [V] of the Test-3 scenario."""
     edges = np.concatenate([[0.0], np.cumsum([s.duration_s for s in scenario.segments])])
-    volts = [float(s.leak_volts) for s in scenario.segments]
-    means = mt.monte_carlo([mt.segment_means(s.probabilities, s.t, edges) for s in per_seed])
+    return edges, [float(s.leak_volts) for s in scenario.segments]
+
+
+def _test3_seed(s: _Scored, edges: NDArray[np.float64]) -> dict[str, Any]:
+    """Per-seed Test-3 metrics (kept instead of the full time series)."""
+    dec = mt.argmax_decisions(s.probabilities)
+    rates = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        sel = (s.t >= a) & (s.t < b)
+        rates.append(mt.switch_rate(dec[sel], s.t[sel]))
+    return {
+        "means": mt.segment_means(s.probabilities, s.t, edges),
+        "rates": np.asarray(rates),
+        "rmse": mt.rmse(s.state, s.measured),
+        "runtime_s": s.runtime_s,
+        "samples": int(s.t.size),
+    }
+
+
+def _test3_entry(per_seed: Sequence[dict[str, Any]], scenario: Any) -> dict[str, Any]:
+    edges, volts = _test3_edges(scenario)
+    means = mt.monte_carlo([p["means"] for p in per_seed])
     names = ("Normal", "Minor Leakage", "Major Leakage")
     peaks = {nm: volts[int(np.nanargmax(means.mean[:, i]))] for i, nm in enumerate(names)}
-    s0 = per_seed[0]
-    rm = mt.monte_carlo([mt.rmse(s.state, s.measured) for s in per_seed]).mean
-    rates = []
-    for s in per_seed:
-        dec = mt.argmax_decisions(s.probabilities)
-        rates.append(
-            [
-                mt.switch_rate(dec[(s.t >= a) & (s.t < b)], s.t[(s.t >= a) & (s.t < b)])
-                for a, b in zip(edges[:-1], edges[1:], strict=True)
-            ]
-        )
+    rm = mt.monte_carlo([p["rmse"] for p in per_seed]).mean
     return {
         "mode_probability_mean_by_segment": means.mean,
         "mode_probability_mean_by_segment_std": means.std,
         "leak_volts": volts,
         "segment_edges_s": edges,
         "peak_leak_volts": peaks,
-        "decision_switches_per_s_by_segment": mt.monte_carlo(rates).mean,
+        "decision_switches_per_s_by_segment": mt.monte_carlo([p["rates"] for p in per_seed]).mean,
         "rmse": dict(zip(mt.STATE_NAMES, rm.tolist(), strict=True)),
-        "runtime_s": float(np.mean([s.runtime_s for s in per_seed])),
-        "samples": int(s0.t.size),
+        "runtime_s": float(np.mean([p["runtime_s"] for p in per_seed])),
+        "samples": per_seed[0]["samples"],
         "seeds": len(per_seed),
         "thesis": {"figures": "Figures 6-44..6-49", "peak_leak_volts": dict(TEST3_THESIS_PEAKS_V)},
     }
@@ -679,11 +690,12 @@ def reproduce(
                         scored.setdefault(("test2", meas, strat), []).append(_score_runs(per_cond, cfg, True))
             if "test3" in cfg.tests:
                 run3 = _simulate("test3", cfg, seed)
+                edges3, _ = _test3_edges(quick_scenario(load_scenario("test3"), cfg.time_scale))
                 for meas in cfg.measurements:
                     for strat in cfg.strategies:
                         bar.set_postfix_str(f"seed {seed} test3 {meas} {strat}")
                         s = _diagnose(run3, strat, p_seed, meas == "filtered", cfg)
-                        scored.setdefault(("test3", meas, strat), []).append(s)
+                        scored.setdefault(("test3", meas, strat), []).append(_test3_seed(s, edges3))
                         if first:
                             traces.append(_trace(s, "test3", meas, strat, "Table 6-20 growing leakage", cfg.trace_step))
                         bar.update(1)
@@ -696,7 +708,7 @@ def reproduce(
     for (test, meas, strat), vals in scored.items():
         if test == "test3":
             sc3 = quick_scenario(load_scenario("test3"), cfg.time_scale)
-            entry = _test3_entry(vals, sc3, cfg)
+            entry = _test3_entry(vals, sc3)
         else:
             entry = _aggregate(vals)
             entry["thesis"] = _thesis_block(test, meas, strat)
