@@ -63,7 +63,7 @@ change, MC mean), ``switches``, ``false_alarm_rate``, ``dx`` (DX-benchmark metri
 ``runtime_s`` and ``thesis`` (the thesis
 table name, confusion matrix, diagonal, mean and RMSE where printed).  A Test-3 entry
 holds ``mode_probability_mean_by_segment`` (13x9), ``decision_switches_per_s_by_segment``
-(13, argmax changes of the raw probabilities per second), ``leak_volts``,
+(13, argmax changes of the smoothed probabilities per second; ``raw_...`` of the raw ones), ``leak_volts``,
 ``segment_edges_s``, ``peak_leak_volts`` and ``thesis.peak_leak_volts``.
 """
 
@@ -571,14 +571,17 @@ def _test3_edges(scenario: Any) -> tuple[NDArray[np.float64], list[float]]:
 
 def _test3_seed(s: _Scored, edges: NDArray[np.float64]) -> dict[str, Any]:
     """Per-seed Test-3 metrics (kept instead of the full time series)."""
-    dec = mt.argmax_decisions(s.probabilities)
-    rates = []
+    dec = mt.argmax_decisions(s.smoothed)
+    dec_raw = mt.argmax_decisions(s.probabilities)
+    rates, rates_raw = [], []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         sel = (s.t >= a) & (s.t < b)
         rates.append(mt.switch_rate(dec[sel], s.t[sel]))
+        rates_raw.append(mt.switch_rate(dec_raw[sel], s.t[sel]))
     return {
         "means": mt.segment_means(s.probabilities, s.t, edges),
         "rates": np.asarray(rates),
+        "rates_raw": np.asarray(rates_raw),
         "rmse": mt.rmse(s.state, s.measured),
         "runtime_s": s.runtime_s,
         "samples": int(s.t.size),
@@ -598,6 +601,7 @@ def _test3_entry(per_seed: Sequence[dict[str, Any]], scenario: Any) -> dict[str,
         "segment_edges_s": edges,
         "peak_leak_volts": peaks,
         "decision_switches_per_s_by_segment": mt.monte_carlo([p["rates"] for p in per_seed]).mean,
+        "raw_decision_switches_per_s_by_segment": mt.monte_carlo([p["rates_raw"] for p in per_seed]).mean,
         "rmse": dict(zip(mt.STATE_NAMES, rm.tolist(), strict=True)),
         "runtime_s": float(np.mean([p["runtime_s"] for p in per_seed])),
         "samples": per_seed[0]["samples"],

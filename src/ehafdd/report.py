@@ -873,17 +873,27 @@ def _test3_html(summary: dict[str, Any]) -> str:
             a = _arr(e["mode_probability_mean_by_segment"])
             volts = e.get("leak_volts", [])
             sw = e.get("decision_switches_per_s_by_segment") or [float("nan")] * a.shape[0]
+            swr = e.get("raw_decision_switches_per_s_by_segment") or [float("nan")] * a.shape[0]
             rows = [
                 [
                     _td(f"{_f(volts[i]):g}", "l"),
                     *(_td(_pct(a[i, j])) for j in range(3)),
                     _td(_pct(np.nansum(a[i, 3:]))),
                     _td(_sci(sw[i])),
+                    _td(_sci(swr[i])),
                 ]
                 for i in range(a.shape[0])
             ]
             parts.append(f"<h3>{meas}, {STRATEGY_LABELS[s]}: mean mode probability per leakage level</h3>")
-            head = ["leak valve (V)", "NC (%)", "MinL (%)", "MajL (%)", "friction modes (%)", "decision switches per s"]
+            head = [
+                "leak valve (V)",
+                "NC (%)",
+                "MinL (%)",
+                "MajL (%)",
+                "friction modes (%)",
+                "decision switches per s (smoothed)",
+                "(raw)",
+            ]
             parts.append(_table(head, rows))
             pk = e.get("peak_leak_volts", {})
             thpk = e.get("thesis", {}).get("peak_leak_volts", {})
