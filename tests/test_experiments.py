@@ -188,3 +188,15 @@ def test_correct_mode_probability_by_step() -> None:
     probs, speed = ex._correct_by_step(s)
     np.testing.assert_allclose(probs, [0.3, 0.8, 1.0])
     np.testing.assert_allclose(speed, [50.0, 80.0, 60.0])
+
+
+def test_cli_rejects_out_that_is_a_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from ehafdd.cli import main
+
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    assert main(["reproduce", "test1", "--quick", "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and err.count("\n") == 1
+    assert main(["reproduce", "test1", "--quick", "--out", str(tmp_path / "o"), "--strategies", "imm-ukf"]) == 2
+    assert "strategies" in capsys.readouterr().err
