@@ -91,3 +91,40 @@ def test_user_errors_exit_2(capsys):
     assert "no data" in capsys.readouterr().err
     assert main(["identify", "dead-zone", "--condition", "12", "--simulate", "--plant", "lumped"]) == 2
     assert "condition" in capsys.readouterr().err
+
+
+def test_tables_on_lumped_plant(tmp_path, capsys, params):
+    assert (
+        main(
+            [
+                "identify",
+                "tables",
+                "--simulate",
+                "--plant",
+                "lumped",
+                "--conditions",
+                "1",
+                "--csv-dir",
+                str(tmp_path),
+                "--json",
+            ]
+        )
+        == 0
+    )
+    res = json.loads(capsys.readouterr().out)
+    assert {p.name for p in tmp_path.iterdir()} == {
+        "leakage.csv",
+        "friction.csv",
+        "bulk_modulus.csv",
+        "per_condition.csv",
+    }
+    for row in res["leakage"]:
+        assert row["Lt_m3_per_s_pa"] == pytest.approx(params.leakage[row["level"]].coefficient, rel=0.02)
+    for row in res["bulk_modulus"]:
+        assert row["bulk_modulus_pa"] == pytest.approx(params.actuator.bulk_modulus, rel=0.05)
+    (cond,) = res["per_condition"]
+    a = params.actuator
+    assert cond["gain_m_s_per_v"] == pytest.approx(a.pump_displacement * 31.4159 / a.piston_area, rel=0.03)
+    # the lumped plant is the physical model: its Table 5-13 RMSE is sensor noise only
+    assert cond["physical_rmse_m_s"] < 1e-3
+    assert cond["oe_stable"]
