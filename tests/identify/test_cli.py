@@ -77,11 +77,12 @@ def test_logged_data_roundtrip(tmp_path, capsys, params):
     """A log file gives the same fit as the in-memory run (works on real logs too)."""
     from ehafdd.identify.experiments import leakage_scenarios, run_scenarios
 
-    run = run_scenarios(leakage_scenarios(params, params.leakage["minor"].valve_volts), params, "lumped", seed=2)[0]
-    path = tmp_path / "minor.csv"
-    run.to_csv(path, index=False)
+    scs = leakage_scenarios(params, params.leakage["minor"].valve_volts, segment_s=2.5)
+    run = run_scenarios(scs, params, "lumped", seed=2)[0]
+    path = tmp_path / "minor.parquet"
+    run.to_parquet(path, index=False)
     # read_log keeps the canonical columns only: level and protocol timing come from the command line
-    res = _json(capsys, ["identify", "leakage", str(path), "--level", "minor", "--segment-s", "3", "--json"])
+    res = _json(capsys, ["identify", "leakage", str(path), "--level", "minor", "--segment-s", "2.5", "--json"])
     assert list(res["levels"]) == ["minor"]
     assert res["levels"]["minor"]["coefficient_m3_per_s_pa"] == pytest.approx(2.52e-11, rel=0.02)
 
