@@ -37,6 +37,10 @@ probabilities, :mod:`ehafdd.metrics`):
 ``detection_rate``, ``false_alarm_rate``, ``detection_delay_s``
     DX-benchmark definitions of :func:`ehafdd.metrics.dx_metrics` (alarm = the decision
     is not *normal*; the delay is from the fault onset; NaN without a fault);
+``fault_alarm_rate``
+    share of the fault segment's samples with an alarm, whatever the label (the
+    detection rate of a fault, the false-alarm rate of a "fault" at the normal setting):
+    the label-free measure of sensitivity to the fault size;
 ``isolation_delay_s``
     time from the onset until the decision is the label and stays so for 50 ms
     (:func:`ehafdd.metrics.switch_delays`; NaN if never).
@@ -85,6 +89,7 @@ METRIC_COLUMNS = (
     "mean_correct_probability",
     "detection_rate",
     "false_alarm_rate",
+    "fault_alarm_rate",
     "detection_delay_s",
     "isolation_delay_s",
     "final_decision",
@@ -382,6 +387,7 @@ def run_case(case: SweepCase, grid: SweepGrid, params: Any = None) -> dict[str, 
         mean_correct_probability=mean_correct_probability(confusion_matrix(res.mode_probabilities, truth)),
         detection_rate=dx.true_detection_rate,
         false_alarm_rate=dx.false_alarm_rate,
+        fault_alarm_rate=float(np.mean(dec[n0:] != 1)),
         detection_delay_s=dx.mean_detection_delay_s,
         isolation_delay_s=iso,
         final_decision=int(dec[-1]),
@@ -534,21 +540,33 @@ def plot_sweep(df: pd.DataFrame, path: str | os.PathLike[str] | None = None) -> 
         if df[x].nunique() > 1
     ] or [("leak_volts", "leakage valve [V]")]
     varying = [c for c in ("leak_volts", "friction_volts", "noise_scale", "p_stay") if df[c].nunique() > 1]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), squeeze=False)
-    for ax, (x, lab) in zip(axes[0], panels, strict=True):
-        others = [c for c in varying if c != x]
-        for key, g in df.groupby(["strategy", *others], sort=True):
-            kt = key if isinstance(key, tuple) else (key,)
-            name = kt[0] + "".join(f", {o}={v:g}" for o, v in zip(others, kt[1:], strict=True))
-            st = g.groupby(x)["fault_accuracy"].agg(["mean", "std"]).reset_index()
-            ax.errorbar(st[x], st["mean"], yerr=st["std"].fillna(0.0), marker="o", ms=4, capsize=3, label=name)
-        ax.set_xlabel(lab)
-        ax.set_ylabel("accuracy over the fault segment")
-        ax.set_ylim(-0.03, 1.03)
-        ax.grid(alpha=0.3)
-        if x == "leak_volts":
-            ax.invert_xaxis()
-        ax.legend(fontsize=7)
+    fig, axes = plt.subplots(2, len(panels), figsize=(4.8 * len(panels), 7.2), squeeze=False, sharex="col")
+    rows = (("fault_accuracy", "accuracy over the fault segment"),
+            ("fault_alarm_rate", "alarm rate over the fault segment"))  # fmt: skip
+    for r, (metric, ylab) in enumerate(rows):
+        for ax, (x, lab) in zip(axes[r], panels, strict=True):
+            others = [c for c in varying if c != x]
+            for key, g in df.groupby(["strategy", *others], sort=True):
+                kt = key if isinstance(key, tuple) else (key,)
+                name = kt[0] + "".join(f", {o}={v:g}" for o, v in zip(others, kt[1:], strict=True))
+                st = g.groupby(x).agg(mean=(metric, "mean"), std=(metric, "std"), exact=("label_exact", "all"))
+                st = st.reset_index()
+                line = ax.errorbar(st[x], st["mean"], yerr=st["std"].fillna(0.0), marker="o", ms=4, capsize=3,
+                                   label=name)  # fmt: skip
+                if metric == "fault_accuracy" and not st["exact"].all():
+                    off = st[~st["exact"]]
+                    c = line[0].get_color()
+                    ax.plot(off[x], off["mean"], "o", ms=8, color=c, mfc="white", mec=c, zorder=3)
+            if r == 1:
+                ax.set_xlabel(lab)
+            ax.set_ylabel(ylab)
+            ax.set_ylim(-0.03, 1.03)
+            ax.grid(alpha=0.3)
+            if x == "leak_volts" and r == 0:
+                ax.invert_xaxis()
+    for ax in axes[1]:
+        ax.legend(fontsize=6)
+    axes[0, 0].set_title("hollow: between Table 4-3 settings (nearest-setting label)", fontsize=8)
     n_seeds = df["seed"].nunique()
     fig.suptitle(f"ehafdd sweep: {len(df)} runs, {n_seeds} seed(s) per point (mean +- std)", fontsize=9)
     fig.tight_layout()
