@@ -75,3 +75,12 @@ def test_estimate_follows_the_true_beta_not_the_parameter_file(params):
     res = estimate_bulk_modulus(run, params.condition(5), params.actuator, initial_beta=3e8)
     assert res.time_within(beta, 0.05) < 2.0
     assert res.bulk_modulus_pa == pytest.approx(beta, rel=0.05)
+
+
+def test_warns_when_the_piston_does_not_move(params):
+    from ehafdd.errors import IdentifiabilityWarning
+
+    run = _sine_run(params, 2.07e8, duration=0.5)
+    run["position_m"] = 1e-6 * np.round(np.sin(np.arange(len(run)) * 1e-3))  # a piston held still
+    with pytest.warns(IdentifiabilityWarning, match="poorly determined"):
+        estimate_bulk_modulus(run, params.condition(1), params.actuator)

@@ -25,6 +25,7 @@ rank test is meaningless.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,7 +34,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import DataError
+from ..errors import DataError, IdentifiabilityWarning
 from ..params import ActuatorParams, Condition
 from .runs import require_columns, sample_time
 
@@ -306,6 +307,12 @@ def estimate_bulk_modulus(
     Returns
     -------
     BulkModulusResult
+
+    Warns
+    -----
+    IdentifiabilityWarning
+        If the piston barely moves (peak-to-peak position below 50 measurement-noise standard
+        deviations) or the final standard deviation of beta exceeds half the estimate.
     """
     require_columns(run, ["t", "omega_cmd", "position_m"])
     T = sample_time(run)
@@ -329,8 +336,18 @@ def estimate_bulk_modulus(
     beta = xs[:, 3]
     n_tail = max(1, beta.size // 10)
     final = float(np.mean(beta[-n_tail:]))
+    beta_sd = float(np.sqrt(max(Ps[-1, 3], 0.0)))
+    stroke = float(np.ptp(y))
+    if stroke < 50.0 * np.sqrt(measurement_noise_var) or beta_sd > 0.5 * abs(final):
+        warnings.warn(
+            f"bulk modulus poorly determined: position moves {stroke * 1e6:.3g} um peak-to-peak, "
+            f"estimate {final:.3g} +- {beta_sd:.3g} Pa",
+            IdentifiabilityWarning,
+            stacklevel=2,
+        )
     bad = np.abs(beta - final) > tolerance * abs(final)
-    conv = float(t[int(np.flatnonzero(bad)[-1]) + 1]) if bad.any() else float(t[0])
+    last_bad = int(np.flatnonzero(bad)[-1]) if bad.any() else -1
+    conv = float(t[last_bad + 1]) if last_bad + 1 < t.size else float("inf")
     rms = np.sqrt(np.mean(xs[:, :3] ** 2, axis=0)) + 1e-30
     idx = np.arange(0, y.size, max(1, int(rank_every)))
     ranks = np.array(
