@@ -678,8 +678,11 @@ def _inv_s(i0, i1, i2, i3, m10, m20, m21, m30, m31, m32):
 
 
 @nb.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _mix_soa(n, Pi, mu, Xs, Ps, cbar, X0, P0, interacting):
-    """Eqs. (2-47)/(2-48) over modes j (vectorised): cbar, mixed X0 (4, n), P0 (10, n)."""
+def _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting):
+    """Eqs. (2-47)/(2-48) over modes j (vectorised): cbar, weights Wm (n, n), mixed X0 (4, n), P0 (10, n).
+
+    Weights below W_FLOOR are set to zero (their terms are < 1e-200 relative; avoids subnormals).
+    """
     for j in range(n):
         cbar[j] = 0.0
     for i in range(n):
@@ -694,59 +697,65 @@ def _mix_soa(n, Pi, mu, Xs, Ps, cbar, X0, P0, interacting):
             for j in range(n):
                 P0[q, j] = Ps[q, j]
         return
-    for a in range(4):
-        for j in range(n):
-            X0[a, j] = 0.0
-    for q in range(10):
-        for j in range(n):
-            P0[q, j] = 0.0
+    for j in range(n):
+        c = cbar[j]
+        icb[j] = 1.0 / c if c > 0.0 else 0.0
     for i in range(n):
         m = mu[i]
-        x0 = Xs[0, i]
-        x1 = Xs[1, i]
-        x2 = Xs[2, i]
-        x3 = Xs[3, i]
         for j in range(n):
-            c = cbar[j]
-            w = Pi[i, j] * m / c if c > 0.0 else 0.0
-            X0[0, j] += w * x0
-            X0[1, j] += w * x1
-            X0[2, j] += w * x2
-            X0[3, j] += w * x3
-    for i in range(n):
-        m = mu[i]
-        x0 = Xs[0, i]
-        x1 = Xs[1, i]
-        x2 = Xs[2, i]
-        x3 = Xs[3, i]
-        p00 = Ps[0, i]
-        p01 = Ps[1, i]
-        p02 = Ps[2, i]
-        p03 = Ps[3, i]
-        p11 = Ps[4, i]
-        p12 = Ps[5, i]
-        p13 = Ps[6, i]
-        p22 = Ps[7, i]
-        p23 = Ps[8, i]
-        p33 = Ps[9, i]
-        for j in range(n):
-            c = cbar[j]
-            w = Pi[i, j] * m / c if c > 0.0 else 0.0
-            w = w if w >= W_FLOOR else 0.0
-            d0 = x0 - X0[0, j]
-            d1 = x1 - X0[1, j]
-            d2 = x2 - X0[2, j]
-            d3 = x3 - X0[3, j]
-            P0[0, j] += w * (p00 + d0 * d0)
-            P0[1, j] += w * (p01 + d0 * d1)
-            P0[2, j] += w * (p02 + d0 * d2)
-            P0[3, j] += w * (p03 + d0 * d3)
-            P0[4, j] += w * (p11 + d1 * d1)
-            P0[5, j] += w * (p12 + d1 * d2)
-            P0[6, j] += w * (p13 + d1 * d3)
-            P0[7, j] += w * (p22 + d2 * d2)
-            P0[8, j] += w * (p23 + d2 * d3)
-            P0[9, j] += w * (p33 + d3 * d3)
+            w = Pi[i, j] * m * icb[j]
+            Wm[i, j] = w if w >= W_FLOOR else 0.0
+    for j in range(n):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        for i in range(n):
+            w = Wm[i, j]
+            s0 += w * Xs[0, i]
+            s1 += w * Xs[1, i]
+            s2 += w * Xs[2, i]
+            s3 += w * Xs[3, i]
+        X0[0, j] = s0
+        X0[1, j] = s1
+        X0[2, j] = s2
+        X0[3, j] = s3
+        q00 = 0.0
+        q01 = 0.0
+        q02 = 0.0
+        q03 = 0.0
+        q11 = 0.0
+        q12 = 0.0
+        q13 = 0.0
+        q22 = 0.0
+        q23 = 0.0
+        q33 = 0.0
+        for i in range(n):
+            w = Wm[i, j]
+            d0 = Xs[0, i] - s0
+            d1 = Xs[1, i] - s1
+            d2 = Xs[2, i] - s2
+            d3 = Xs[3, i] - s3
+            q00 += w * (Ps[0, i] + d0 * d0)
+            q01 += w * (Ps[1, i] + d0 * d1)
+            q02 += w * (Ps[2, i] + d0 * d2)
+            q03 += w * (Ps[3, i] + d0 * d3)
+            q11 += w * (Ps[4, i] + d1 * d1)
+            q12 += w * (Ps[5, i] + d1 * d2)
+            q13 += w * (Ps[6, i] + d1 * d3)
+            q22 += w * (Ps[7, i] + d2 * d2)
+            q23 += w * (Ps[8, i] + d2 * d3)
+            q33 += w * (Ps[9, i] + d3 * d3)
+        P0[0, j] = q00
+        P0[1, j] = q01
+        P0[2, j] = q02
+        P0[3, j] = q03
+        P0[4, j] = q11
+        P0[5, j] = q12
+        P0[6, j] = q13
+        P0[7, j] = q22
+        P0[8, j] = q23
+        P0[9, j] = q33
     for j in range(n):  # a mode with zero prior probability keeps its own estimate
         if not cbar[j] > 0.0:
             for a in range(4):
@@ -814,7 +823,6 @@ def _predict_soa(n, u, C, act, scheme_code, Q, X0, P0, XP, PP):
         p13 = P0[6, j]
         p22 = P0[7, j]
         p23 = P0[8, j]
-        p33 = P0[9, j]
         # G = F P0 (column 4 of F is zero); row r of G, columns 0..3
         g00 = F00 * p00 + F01 * p01 + F02 * p02
         g01 = F00 * p01 + F01 * p11 + F02 * p12
@@ -913,6 +921,8 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
     Xs, Ps = _to_soa(X, P, n)
     C = np.ascontiguousarray(coeffs.T)
     cbar = np.empty(n)
+    icb = np.empty(n)
+    Wm = np.empty((n, n))
     ll = np.empty(n)
     X0 = np.empty((4, n))
     P0 = np.empty((10, n))
@@ -920,6 +930,7 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
     PP = np.empty((10, n))
     nbad = np.zeros(n, dtype=np.int64)
     nweak = np.zeros(n, dtype=np.int64)
+    dets = np.empty(n)
     R00 = R[0, 0]
     R01 = R[0, 1]
     R11 = R[1, 1]
@@ -928,7 +939,7 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
         u = om_prev[0]
         z0 = z[k, 0]
         z1 = z[k, 1]
-        _mix_soa(n, Pi, mu, Xs, Ps, cbar, X0, P0, interacting)
+        _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting)
         _predict_soa(n, u, C, act, scheme, Q, X0, P0, XP, PP)
         for j in range(n):
             p00 = PP[0, j]
@@ -955,7 +966,8 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
             D1 = PIVOT_FLOOR * S11 if D1 < PIVOT_FLOOR * S11 else D1
             i1 = 1.0 / D1
             w1 = e1 - l10 * e0
-            ll[j] = -0.5 * (e0 * e0 * i0 + w1 * w1 * i1 + c_log2pi) - 0.5 * math.log(S00 * D1)
+            ll[j] = e0 * e0 * i0 + w1 * w1 * i1  # Mahalanobis term; log det added below
+            dets[j] = S00 * D1
             # S^-1 = [[i0 + l10^2 i1, -l10 i1], [-l10 i1, i1]]
             si00 = i0 + l10 * l10 * i1
             si01 = -l10 * i1
@@ -1011,6 +1023,8 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
             Ps[8, j] = a23 - a20 * k30 - a23 * k31 + t0 * k30 + t1 * k31
             Ps[9, j] = a33 - a30 * k30 - a33 * k31 + v0 * k30 + v1 * k31
             _ = a21 + a31 + a32  # lower part of AP is not needed for the upper triangle
+        for j in range(n):  # log det S (libm call, kept out of the vectorised loop)
+            ll[j] = -0.5 * (ll[j] + math.log(dets[j]) + c_log2pi)
         _finish_step(k, n, cbar, ll, mu, Xs, mu_out, x_out, stats)
         om_prev[0] = omega[k]
     _from_soa(Xs, Ps, X, P, n)
@@ -1038,6 +1052,8 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
             Es[a, j] = E[j, a]
     C = np.ascontiguousarray(coeffs.T)
     cbar = np.empty(n)
+    icb = np.empty(n)
+    Wm = np.empty((n, n))
     ll = np.empty(n)
     X0 = np.empty((4, n))
     P0 = np.empty((10, n))
@@ -1067,7 +1083,7 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
         z1 = z[k, 1]
         z2 = z[k, 2]
         z3 = z[k, 3]
-        _mix_soa(n, Pi, mu, Xs, Ps, cbar, X0, P0, interacting)
+        _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting)
         _predict_soa(n, u, C, act, scheme, Q, X0, P0, XP, PP)
         for j in range(n):
             p00 = PP[0, j]
@@ -1146,7 +1162,9 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
                     )
                     nbad[j] += bad2
                     nweak[j] += weak2
-                    q00, q01, q02, q03, q11, q12, q13, q22, q23, q33 = _inv_s(j0, j1, j2, j3, n10, n20, n21, n30, n31, n32)
+                    q00, q01, q02, q03, q11, q12, q13, q22, q23, q33 = _inv_s(
+                        j0, j1, j2, j3, n10, n20, n21, n30, n31, n32
+                    )
                     # Abar_i (1 + [R P^-1]_ii)
                     w0 = b0 * (1.0 + r00 * q00 + r01 * q01 + r02 * q02 + r03 * q03)
                     wd1 = b1 * (1.0 + r01 * q01 + r11 * q11 + r12 * q12 + r13 * q13)
