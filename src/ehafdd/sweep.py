@@ -543,20 +543,26 @@ def plot_sweep(df: pd.DataFrame, path: str | os.PathLike[str] | None = None) -> 
     fig, axes = plt.subplots(2, len(panels), figsize=(4.8 * len(panels), 7.2), squeeze=False, sharex="col")
     rows = (("fault_accuracy", "accuracy over the fault segment"),
             ("fault_alarm_rate", "alarm rate over the fault segment"))  # fmt: skip
+    styles = ("-", "--", ":", "-.")
+    strategies = sorted(df["strategy"].unique())
     for r, (metric, ylab) in enumerate(rows):
         for ax, (x, lab) in zip(axes[r], panels, strict=True):
             others = [c for c in varying if c != x]
+            combos = sorted(df.groupby(others).groups) if others else [()]
+            cmap = plt.get_cmap("viridis")
             for key, g in df.groupby(["strategy", *others], sort=True):
                 kt = key if isinstance(key, tuple) else (key,)
+                ci = combos.index(kt[1:] if len(kt) > 2 else (kt[1] if len(kt) == 2 else ()))
+                color = cmap(0.0 if len(combos) == 1 else 0.9 * ci / (len(combos) - 1))
+                ls = styles[strategies.index(kt[0]) % len(styles)]
                 name = kt[0] + "".join(f", {o}={v:g}" for o, v in zip(others, kt[1:], strict=True))
                 st = g.groupby(x).agg(mean=(metric, "mean"), std=(metric, "std"), exact=("label_exact", "all"))
                 st = st.reset_index()
-                line = ax.errorbar(st[x], st["mean"], yerr=st["std"].fillna(0.0), marker="o", ms=4, capsize=3,
-                                   label=name)  # fmt: skip
+                ax.errorbar(st[x], st["mean"], yerr=st["std"].fillna(0.0), marker="o", ms=4, capsize=3, ls=ls,
+                            color=color, label=name)  # fmt: skip
                 if metric == "fault_accuracy" and not st["exact"].all():
                     off = st[~st["exact"]]
-                    c = line[0].get_color()
-                    ax.plot(off[x], off["mean"], "o", ms=8, color=c, mfc="white", mec=c, zorder=3)
+                    ax.plot(off[x], off["mean"], "o", ms=8, color=color, mfc="white", mec=color, zorder=3)
             if r == 1:
                 ax.set_xlabel(lab)
             ax.set_ylabel(ylab)
