@@ -62,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(d, indent=2))
     else:
         print(
-            f"{res.strategy} ({res.source}): {res.simulated_s:g} s = {res.samples} samples in {res.wall_s:.1f} s -> "
+            f"{res.strategy} ({res.source}): {res.simulated_s:g} s = {res.samples} samples in {res.wall_s:.1f} s "
+            f"(CPU {res.cpu_s:.1f} s) -> "
             f"{res.realtime_factor:.1f}x real time, {res.throughput_samples_per_s / 1e6:.3f} M samples/s; "
             f"peak RSS {res.peak_rss_mb:.0f} MiB (before the run {res.rss_before_mb:.0f} MiB); "
             f"{res.output_rows} decimated rows (1/{res.decimate}); final condition {res.final_condition}, "

@@ -643,6 +643,9 @@ class LongLogResult:
     simulated_s : float
     wall_s : float
         Whole pipeline (chunk source, validation, measurements, filters, output).
+    cpu_s : float
+        CPU time of this process over the same span (:func:`time.process_time`; on a
+        shared machine the wall time also counts other processes).
     throughput_samples_per_s : float
     realtime_factor : float
     peak_rss_mb : float
@@ -666,6 +669,7 @@ class LongLogResult:
     samples: int
     simulated_s: float
     wall_s: float
+    cpu_s: float
     throughput_samples_per_s: float
     realtime_factor: float
     peak_rss_mb: float
@@ -818,8 +822,10 @@ def long_log_benchmark(
         monitor = ConditionMonitor(strategy, params=p, decimate=decimate)
         rss0 = peak_rss_mb()
         t0 = time.perf_counter()
+        c0 = time.process_time()
         summary = run_monitor(chunks, monitor, out=out_path, on_chunk=on_chunk)
         wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
         peak = peak_rss_mb()
     finally:
         tmp.cleanup()
@@ -830,6 +836,7 @@ def long_log_benchmark(
         samples=n,
         simulated_s=n * dt,
         wall_s=wall,
+        cpu_s=cpu,
         throughput_samples_per_s=n / wall,
         realtime_factor=n * dt / wall,
         peak_rss_mb=peak,
