@@ -563,7 +563,7 @@ def _plot_test3(trace: Trace, entry: dict[str, Any]) -> bytes:
     ax.set_ylim(-0.02, 1.02)
     ax.set_ylabel("mode probability")
     ax.set_xlabel("time (s)")
-    ax.legend(fontsize=7, ncol=4)
+    ax.legend(fontsize=7, ncol=4, loc="center right")
     ax2 = fig.add_subplot(2, 1, 2)
     seg = _arr(entry["mode_probability_mean_by_segment"])
     volts = [f"{_f(v):g}" for v in entry.get("leak_volts", range(seg.shape[0]))]
@@ -574,7 +574,7 @@ def _plot_test3(trace: Trace, entry: dict[str, Any]) -> bytes:
     ax2.set_xticks(x, volts, fontsize=7)
     ax2.set_xlabel("leakage valve command (V)")
     ax2.set_ylabel("mean probability (%)")
-    ax2.legend(fontsize=7)
+    ax2.legend(fontsize=7, loc="upper right")
     fig.suptitle(f"test3 {trace.measurement} {STRATEGY_LABELS[trace.strategy]}: growing leakage", fontsize=10)
     fig.tight_layout()
     return _png(fig)
