@@ -277,7 +277,11 @@ class CausalMeasurements:
             raise SignalError(
                 f"omega, position and delta_p must have the same length, got {om.shape}, {x.shape}, {dp.shape}"
             )
-        tt = (self.n_samples + np.arange(n)) * self.sample_time if t is None else np.asarray(t, dtype=float)
+        tt: NDArray[np.float64] = (
+            (self.n_samples + np.arange(n, dtype=np.float64)) * self.sample_time
+            if t is None
+            else np.asarray(t, dtype=np.float64)
+        )
         if n == 0:
             e = np.empty((0, 2))
             return Measurements(tt, om, e, np.empty((0, 4)), self.filtered, self.cutoff_hz)

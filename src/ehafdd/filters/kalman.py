@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError
 from ..model import H_EKF
-from ._linalg import joseph_update, scaled_cholesky, symmetrize
+from ._linalg import ScaledCholesky, joseph_update, scaled_cholesky, symmetrize
 from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood
 
 __all__ = ["KalmanFilter", "ExtendedKalmanFilter", "kalman_gain", "kalman_update"]
@@ -39,7 +39,7 @@ def _mat(a: ArrayLike, name: str, shape: tuple[int, ...] | None = None) -> NDArr
     return m
 
 
-def kalman_gain(P_pred: NDArray, H: NDArray, R: NDArray) -> tuple[NDArray, NDArray, object]:
+def kalman_gain(P_pred: NDArray, H: NDArray, R: NDArray) -> tuple[NDArray, NDArray, ScaledCholesky]:
     """Kalman gain K = P H^T S^-1 with S = H P H^T + R (eq. 3-7 corrected, errata A1).
 
     Returns
