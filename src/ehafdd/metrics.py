@@ -410,7 +410,7 @@ def false_alarm_rate(
     return float(np.mean(d[m] != normal))
 
 
-def segment_means(probabilities: ArrayLike, t: ArrayLike, edges_s: Sequence[float]) -> NDArray[np.float64]:
+def segment_means(probabilities: ArrayLike, t: ArrayLike, edges_s: ArrayLike) -> NDArray[np.float64]:
     """Mean of each column over consecutive time segments ``[edges[i], edges[i+1])``.
 
     Used for Test 3 (Figures 6-45, 6-47, 6-49: mean mode probability per leakage
