@@ -756,20 +756,31 @@ def _rmse_html(summary: dict[str, Any], test: str, meas: str) -> str:
             continue
         thr = e.get("thesis", {}).get("rmse", {})
         table = e.get("thesis", {}).get("rmse_table", table)
-        r = [_td(STRATEGY_LABELS[s], "l")]
-        for k in RMSE_LABELS:
+        for k, label in RMSE_LABELS.items():
             th = _f(thr.get(k))
             o = _f(e["rmse"].get(k))
+            sd = _f(e.get("rmse_std", {}).get(k))
             tr = _f(e.get("rmse_true", {}).get(k))
             ratio = o / th if math.isfinite(th) and th else float("nan")
-            r += [_td(_sci(th)), _td(_sci(o)), _td(_sci(o - th)), _td(_sci(ratio)), _td(_sci(tr))]
-        rows.append(r)
+            rows.append(
+                [
+                    _td(STRATEGY_LABELS[s], "l"),
+                    _td(label, "l"),
+                    _td(_sci(th)),
+                    _td(_sci(o) + (f" <small>± {_sci(sd)}</small>" if math.isfinite(sd) and sd > 0 else "")),
+                    _td(_sci(o - th)),
+                    _td(_sci(ratio)),
+                    _td(_sci(tr)),
+                ]
+            )
     if not rows:
         return ""
-    header = ["strategy"]
-    for k in RMSE_LABELS:
-        header += [f"{RMSE_LABELS[k]} thesis", "ours", "Δ", "ours/thesis", "ours vs truth"]
-    cap = f"<p>RMSE of the combined IMM estimate against the measurements (as the thesis did on the rig){'; thesis ' + table if table else ''}. “ours vs truth” is against the simulator's true states, which the rig could not provide.</p>"
+    header = ["strategy", "state", "thesis", "ours", "Δ", "ours/thesis", "ours vs truth"]
+    cap = (
+        "<p>RMSE of the combined IMM estimate against the measurements (as the thesis did on the rig)"
+        f"{'; thesis ' + table if table else ''}. “ours vs truth” is against the simulator's true states, "
+        "which the rig could not provide.</p>"
+    )
     return cap + _table(header, rows)
 
 
