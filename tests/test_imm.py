@@ -295,3 +295,5 @@ def test_bad_input(params):
         diagnose(run.drop(columns="delta_p_pa"), "imm-ekf", params)
     with pytest.raises(DataError):
         diagnose(run.assign(t=run["t"] * 2), "imm-ekf", params)  # 0.2 ms sampling vs T = 0.1 ms
+    with pytest.raises(DataError, match="condition"):
+        diagnose(run.assign(condition=0), "imm-ekf", params)

@@ -38,7 +38,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
-from .errors import IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
+from .errors import DataError, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
 from .filters import SVSF, EHAModeModel, ExtendedKalmanFilter, FilterState
 from .filters._linalg import symmetrize
 from .measurements import DEFAULT_CUTOFF_HZ, CausalMeasurements, Measurements, measurements_from_run
@@ -770,5 +770,12 @@ def diagnose(
         mode_names=tuple(p.condition(i).short for i in spec.mode_numbers),
     )
     if "condition" in run_df.columns:
-        res = res.with_condition(run_df["condition"].to_numpy())
+        cond = pd.to_numeric(run_df["condition"], errors="coerce").to_numpy(dtype=float)
+        bad = ~np.isfinite(cond) | (cond != np.round(cond)) | ~np.isin(cond, spec.mode_numbers)
+        if bad.any():
+            raise DataError(
+                f"column 'condition' must hold condition numbers {min(spec.mode_numbers)}..{max(spec.mode_numbers)}"
+                f" (first bad at row {int(np.argmax(bad))})"
+            )
+        res = res.with_condition(cond.astype(np.int64))
     return res
