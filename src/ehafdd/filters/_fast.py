@@ -608,8 +608,9 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
 # --------------------------------------------------------------------------- SoA (vectorised) kernels
 #
 # Modes are the innermost, unit-stride dimension (arrays (component, mode)); every per-mode
-# computation is straight-line scalar code inside ``for j in range(n)`` loops, which LLVM
-# vectorises across modes.  Symmetric 4x4 matrices are packed upper-triangle, index
+# computation is straight-line scalar code inside ``for j in range(n)`` loops, so that the long
+# dependency chains of independent modes overlap in the CPU (LLVM does not SIMD-vectorise these
+# large bodies; checked in the assembly).  Symmetric 4x4 matrices are packed upper-triangle, index
 # (00, 01, 02, 03, 11, 12, 13, 22, 23, 33).  Used for the ``euler`` and ``implicit`` schemes;
 # ``substep`` (an inner loop per mode) runs the AoS kernels above.
 
