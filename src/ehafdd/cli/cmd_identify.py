@@ -24,7 +24,7 @@ from ._common import add_command, add_params_option, get_params, print_json
 EXAMPLES = """\
   ehafdd identify leakage --simulate --plant rig --json --write params.toml
   ehafdd identify friction --simulate --plant lumped --params params.toml --write params.toml
-  ehafdd identify bulk-modulus --simulate --plant rig --initial-beta 0 --plot beta.png
+  ehafdd identify bulk-modulus --simulate --plant lumped --initial-beta 0 --plot beta.png
   ehafdd identify dead-zone --condition 3 --simulate --json
   ehafdd identify steady-gain --condition 1 --simulate --json
   ehafdd identify frequency-response --condition 1 --simulate --plot etfe.png
