@@ -200,3 +200,17 @@ def test_cli_rejects_out_that_is_a_file(tmp_path: Path, capsys: pytest.CaptureFi
     assert "--out" in err and err.count("\n") == 1
     assert main(["reproduce", "test1", "--quick", "--out", str(tmp_path / "o"), "--strategies", "imm-ukf"]) == 2
     assert "strategies" in capsys.readouterr().err
+
+
+@needs_pipeline
+def test_quick_test3_growing_leakage_entry() -> None:
+    cfg = ex.ReproduceConfig(tests=("test3",), quick=True, strategies=("imm-ekf",), measurements=("filtered",))
+    res = ex.reproduce(cfg)
+    e = res.summary["test3"]["filtered"]["imm-ekf"]
+    seg = np.asarray(e["mode_probability_mean_by_segment"], dtype=float)
+    assert seg.shape == (13, 9)
+    np.testing.assert_allclose(seg.sum(axis=1), 1.0, atol=1e-9)
+    assert e["leak_volts"][0] == 10.0 and e["leak_volts"][-1] == 1.65
+    assert set(e["peak_leak_volts"]) == {"Normal", "Minor Leakage", "Major Leakage"}
+    assert np.asarray(e["segment_edges_s"], dtype=float)[-1] == pytest.approx(26.0 * 0.25)
+    assert [tr.test for tr in res.traces] == ["test3"]

@@ -364,7 +364,9 @@ def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: boo
     from .measurements import measurements_from_run
 
     t0 = time.perf_counter()
-    res = diagnose(run, strategy, params=params, filtered=filtered, fast=cfg.fast, interacting=cfg.interacting)
+    # Labels are scored here, not by diagnose (which rejects the 0 of Test 3's unnamed valve levels).
+    bare = run.drop(columns=["condition"], errors="ignore")
+    res = diagnose(bare, strategy, params=params, filtered=filtered, fast=cfg.fast, interacting=cfg.interacting)
     dt = time.perf_counter() - t0
     meas = measurements_from_run(run, filtered=filtered)
     return _Scored(
