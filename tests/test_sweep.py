@@ -132,6 +132,16 @@ def test_dask_local_cluster_equals_serial():
     pd.testing.assert_frame_equal(serial.drop(columns="wall_s"), dask.drop(columns="wall_s"), check_exact=True)
 
 
+def test_dask_scheduler_by_address_equals_serial():
+    """--scheduler ADDR: connect to a running scheduler (here an in-process cluster's address)."""
+    distributed = pytest.importorskip("dask.distributed")
+    grid = SweepGrid(seeds=(2,), leak_volts=(1.75,), normal_s=0.2, fault_s=0.2)
+    serial = run_sweep(grid, scheduler="serial")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
+        remote = run_sweep(grid, scheduler=c.scheduler_address)
+    pd.testing.assert_frame_equal(serial.drop(columns="wall_s"), remote.drop(columns="wall_s"), check_exact=True)
+
+
 def test_missing_dask_is_one_clear_error(monkeypatch):
     real_import = builtins.__import__
 
