@@ -17,6 +17,7 @@ import pytest
 from ehafdd.bench import (
     FilterpyIMM,
     bench_measurements,
+    filterpy_available,
     long_log_benchmark,
     machine_info,
     peak_rss_mb,
@@ -27,7 +28,7 @@ from ehafdd.cli import main
 from ehafdd.errors import ParameterError
 from ehafdd.imm import BankSpec, IMMRunner
 
-pytest.importorskip("filterpy")
+needs_filterpy = pytest.mark.skipif(not filterpy_available(), reason="filterpy not installed (dev dependency)")
 
 STRATEGY_KEYS = {"reference_us_per_step", "fast_us_per_step", "realtime_factor"}
 
@@ -40,6 +41,7 @@ def test_bench_measurements_cover_all_conditions():
         bench_measurements(0.0)
 
 
+@needs_filterpy
 def test_run_benchmark_schema_and_positive_numbers():
     res = run_benchmark(seconds=0.05, repeats=1, reference_steps=8, filterpy_steps=8)
     d = res.to_dict()
@@ -70,6 +72,7 @@ def test_run_benchmark_rejects_unknown_strategy():
         run_benchmark(seconds=0.05, strategies=("imm-ukf",), repeats=1)
 
 
+@needs_filterpy
 @pytest.mark.parametrize(("seed", "atol"), [(0, 1e-7), (3, 1e-3)])
 def test_filterpy_imm_with_exact_likelihood_matches_ehafdd(seed, atol):
     """filterpy's IMMEstimator over nine EKFs (independent code) = ehafdd IMM-EKF on 10 kHz rig data.
@@ -91,6 +94,7 @@ def test_filterpy_imm_with_exact_likelihood_matches_ehafdd(seed, atol):
     np.testing.assert_allclose(x_fp[-50:, 3], x[-50:, 3], atol=1e-3, rtol=1e-8)
 
 
+@needs_filterpy
 def test_filterpy_likelihood_drops_position_channel():
     """The pitfall behind the stock-filterpy mismatch: allow_singular cuts S's small eigenvalue.
 
@@ -108,11 +112,13 @@ def test_filterpy_likelihood_drops_position_channel():
     assert exact < -1e3
 
 
+@needs_filterpy
 def test_filterpy_baseline_only_for_ekf():
     with pytest.raises(ParameterError, match="EKF"):
         FilterpyIMM(BankSpec("imm-svsf-vbl"))
 
 
+@needs_filterpy
 def test_cli_bench_json(capsys):
     rc = main(["bench", "--json", "--seconds", "0.03", "--repeats", "1", "--reference-steps", "5",
                "--filterpy-steps", "5", "--quiet"])  # fmt: skip
@@ -121,6 +127,23 @@ def test_cli_bench_json(capsys):
     assert set(d) >= {"strategies", "filterpy_us_per_step", "speedup_vs_filterpy"}
     assert all(STRATEGY_KEYS <= set(v) for v in d["strategies"].values())
     assert d["speedup_vs_filterpy"] > 0
+
+
+def test_run_benchmark_without_filterpy():
+    res = run_benchmark(seconds=0.03, strategies=("imm-svsf-vbl",), repeats=1, reference_steps=5, filterpy=False)
+    d = res.to_dict()
+    assert d["filterpy_us_per_step"] is None and d["speedup_vs_filterpy"] is None
+    assert d["strategies"]["imm-svsf-vbl"]["fast_us_per_step"] > 0
+    assert "no filterpy baseline" in res.table()
+
+
+def test_cli_bench_long_log(capsys):
+    rc = main(["bench", "--json", "--seconds", "0.03", "--repeats", "1", "--reference-steps", "5",
+               "--strategies", "imm-ekf", "--no-filterpy", "--long-log", "0.5", "--long-log-strategy", "imm-ekf",
+               "--quiet"])  # fmt: skip
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["long_log"]["samples"] == 5000 and d["long_log"]["peak_rss_mb"] > 0
 
 
 def test_cli_bench_text_and_errors(capsys):
