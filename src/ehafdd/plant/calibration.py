@@ -14,7 +14,9 @@ Targets (thesis text values):
 
 Run ``python -m ehafdd.plant.calibration --fit`` to refit (prints a ``[rig]`` table) and
 ``python -m ehafdd.plant.calibration --figures docs/figures`` to regenerate the figures
-and residual tables of docs/calibration.md.
+and residual tables of docs/calibration.md.  ``--dynamic`` prints the dynamic checks
+(:mod:`ehafdd.plant.dynamics`: Table 5-13 RMSE, step reversal, Section 5.2.4) and
+``--fit-dynamic`` fits the per-chamber bulk modulus to the Section 5.2.4 result.
 """
 
 from __future__ import annotations
@@ -489,11 +491,16 @@ def figures(folder: str, rig: RigParams | None = None) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``--fit`` refits and prints the [rig] table; ``--tables`` prints the
-    residual tables; ``--figures DIR`` writes the figures."""
+    residual tables; ``--figures DIR`` writes the figures; ``--dynamic`` prints the dynamic
+    checks; ``--fit-dynamic`` fits the bulk modulus to Section 5.2.4."""
     ap = argparse.ArgumentParser(prog="python -m ehafdd.plant.calibration")
     ap.add_argument("--fit", action="store_true")
     ap.add_argument("--tables", action="store_true")
     ap.add_argument("--figures", metavar="DIR")
+    ap.add_argument("--dynamic", action="store_true", help="dynamic checks (Table 5-13, reversal, Section 5.2.4)")
+    ap.add_argument(
+        "--fit-dynamic", action="store_true", help="per-chamber bulk modulus for which the 5.2.4 EKF gives 2.07e8"
+    )
     a = ap.parse_args(argv)
     rig: Any = RigParams()
     if a.fit:
@@ -504,6 +511,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if a.figures:
         for p in figures(a.figures, rig):
             print(p)
+    if a.fit_dynamic:
+        from .dynamics import fit_bulk_modulus
+
+        beta = fit_bulk_modulus(rig)
+        print(f"[rig]\nbulk_modulus = {_round_sig(beta, 2)!r}  # fitted: {beta:.4g}")
+        rig = rig.replace(bulk_modulus=_round_sig(beta, 2))
+    if a.dynamic:
+        from .dynamics import markdown_dynamic_tables
+
+        print(markdown_dynamic_tables(rig))
     return 0
 
 
