@@ -510,6 +510,7 @@ def run_benchmark(
     specs = {st: BankSpec(st, p) for st in strategies}
     om = np.ascontiguousarray(meas.omega)
     zs = {st: np.ascontiguousarray(meas.z(sp.kind)) for st, sp in specs.items()}
+    specs_fp: Any
     if use_fp and "imm-ekf" not in specs:
         specs_fp = BankSpec("imm-ekf", p)
         zs["imm-ekf"] = np.ascontiguousarray(meas.z("ekf"))
