@@ -73,25 +73,24 @@ def test_run_benchmark_rejects_unknown_strategy():
 
 
 @needs_filterpy
-@pytest.mark.parametrize(("seed", "atol"), [(0, 1e-7), (3, 1e-3)])
-def test_filterpy_imm_with_exact_likelihood_matches_ehafdd(seed, atol):
-    """filterpy's IMMEstimator over nine EKFs (independent code) = ehafdd IMM-EKF on 10 kHz rig data.
+@pytest.mark.parametrize("seed", [0, 3])
+def test_filterpy_imm_with_exact_likelihood_matches_ehafdd(seed):
+    """filterpy's IMMEstimator over nine EKFs (independent code) = ehafdd IMM-EKF, to 1e-8.
 
-    The run starts at rest, where sgn(x2) of eq. (6-4) switches the model on rounding-level
-    differences of the velocity estimate: on seed 3 this amplifies float differences between
-    any two implementations for a few samples (ehafdd's own reference and fast path differ
-    by 4e-7 there; filterpy's inv(S) with rcond ~1e-22 by 5e-5), then they re-converge.
+    Data from the lumped plant (the filter model itself) so that the comparison does not
+    hinge on the rig's calibration: on rig data that start at rest, sgn(x2) of eq. (6-4)
+    switches the model on rounding-level differences of the velocity estimate, and some
+    seeds bifurcate (two correct implementations lock onto different modes; docs/performance.md).
     """
-    meas = bench_measurements(0.2, seed=seed)
+    meas = bench_measurements(0.2, seed=seed, plant="lumped")
     spec = BankSpec("imm-ekf")
     n = 400
     om, z = meas.omega[:n], meas.z("ekf")[:n]
     mu_fp, x_fp = FilterpyIMM(spec, exact_likelihood=True).run(om, z)
     mu, x = IMMRunner(spec).process_measurements(om, z)
-    np.testing.assert_allclose(mu_fp, mu, atol=atol, rtol=0)
-    np.testing.assert_allclose(mu_fp[-50:], mu[-50:], atol=1e-8, rtol=0)
-    np.testing.assert_allclose(x_fp[-50:, 0], x[-50:, 0], atol=1e-12, rtol=1e-8)
-    np.testing.assert_allclose(x_fp[-50:, 3], x[-50:, 3], atol=1e-3, rtol=1e-8)
+    np.testing.assert_allclose(mu_fp, mu, atol=1e-8, rtol=0)
+    np.testing.assert_allclose(x_fp[:, 0], x[:, 0], atol=1e-12, rtol=1e-7)
+    np.testing.assert_allclose(x_fp[:, 3], x[:, 3], atol=1e-3, rtol=1e-7)
 
 
 @needs_filterpy
