@@ -65,6 +65,10 @@ __all__ = [
 
 #: The three strategies of Chapter 3.
 STRATEGIES = ("imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl")
+#: Names of the SVSF measurement channels (eq. 6-7).
+Z_SVSF_NAMES = ("position_m", "velocity_m_s", "acceleration_m_s2", "delta_p_pa")
+#: Treatment of NaN measurements (GUIDE section 7).
+MISSING = ("error", "predict")
 #: Moving-average length of the smoothed mode probabilities (Section 6.1.1).
 SMOOTHING_WINDOW = 200
 _DEFAULT_CONFIG = ModelConfig()
@@ -361,6 +365,11 @@ class IMMRunner:
     cutoff_hz : float
         Low-pass cut-off of the causal measurements used by :meth:`process`.
     smoothing_window : int
+    missing : {'error', 'predict'}
+        NaN in the measurements: rejected, or a missing channel for that step
+        (per-channel masking, :func:`ehafdd.filters.base.mask_missing`; every channel
+        missing = a prediction-only step).  Counted in :attr:`n_missing` (per channel)
+        and :attr:`n_predict_only`.
 
     Examples
     --------
@@ -376,7 +385,11 @@ class IMMRunner:
         interacting: bool = True,
         cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         smoothing_window: int = SMOOTHING_WINDOW,
+        missing: Literal["error", "predict"] = "error",
     ):
+        if missing not in MISSING:
+            raise ParameterError(f"missing must be one of {', '.join(MISSING)}, got {missing!r}")
+        self.missing = missing
         self.spec = spec
         self.fast = bool(fast)
         self.interacting = bool(interacting)
@@ -405,6 +418,10 @@ class IMMRunner:
         self._coeffs = spec.coefficients
         self._causal = CausalMeasurements(a.sample_time, spec.filtered, cutoff_hz)
         self.n_samples = 0
+        #: Missing (masked) samples per measurement channel so far.
+        self.n_missing = np.zeros(self.m, dtype=np.int64)
+        #: Steps with every channel missing (prediction only) so far.
+        self.n_predict_only = 0
 
     # -- core
     def process_measurements(self, omega: ArrayLike, z: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -422,8 +439,14 @@ class IMMRunner:
         T = om.shape[0]
         if zz.shape != (T, self.m):
             raise ParameterError(f"z must have shape ({T}, {self.m}) for {self.spec.strategy}, got {zz.shape}")
-        if not (np.all(np.isfinite(om)) and np.all(np.isfinite(zz))):
-            raise ParameterError("inputs and measurements must be finite")
+        if not np.all(np.isfinite(om)):
+            raise ParameterError("inputs must be finite")
+        nan = np.isnan(zz)
+        if np.any(np.isinf(zz)) or (self.missing == "error" and nan.any()):
+            raise ParameterError(
+                "measurements must be finite"
+                + ("" if self.missing == "predict" else " (use missing='predict' to mask NaN channels)")
+            )
         mu_out = np.empty((T, self.n_modes))
         x_out = np.empty((T, 4))
         if T == 0:
@@ -436,6 +459,9 @@ class IMMRunner:
         else:
             self._run_reference(om, zz, mu_out, x_out)
         self.n_samples += T
+        if nan.any():
+            self.n_missing += nan.sum(axis=0)
+            self.n_predict_only += int(nan.all(axis=1).sum())
         self._warn(before)
         return mu_out, x_out
 
@@ -489,6 +515,13 @@ class IMMRunner:
         self.mu[:] = st.mu
         self.om_prev[0] = st.u_prev
 
+    def missing_counts(self) -> dict[str, int]:
+        """Masked samples per measurement channel and the prediction-only steps so far."""
+        names = ("position_m", "delta_p_pa") if self.m == 2 else Z_SVSF_NAMES
+        out = {nm: int(c) for nm, c in zip(names, self.n_missing, strict=True)}
+        out["predict_only"] = int(self.n_predict_only)
+        return out
+
     def _warn(self, before: NDArray) -> None:
         d = self.stats - before
         if d[0]:
@@ -530,7 +563,7 @@ class IMMRunner:
         if len(chunk) == 0:
             raise ParameterError("empty chunk")
         t, om, x, dp = (
-            check_run(chunk, self.spec.params.actuator.sample_time)
+            check_run(chunk, self.spec.params.actuator.sample_time, self.missing)
             if len(chunk) >= 3
             else tuple(chunk[c].to_numpy(dtype=float) for c in ("t", "omega_cmd", "position_m", "delta_p_pa"))
         )
@@ -576,6 +609,9 @@ class DiagnosisResult:
     mode_names : tuple of str
     condition : ndarray of int, shape (T,), optional
         True condition labels (when the input had them).
+    missing : dict, optional
+        With ``missing='predict'``: masked samples per filter channel
+        (``{'position_m': ..., 'delta_p_pa': ..., 'predict_only': ...}``).
     """
 
     t: NDArray[np.float64]
@@ -588,6 +624,7 @@ class DiagnosisResult:
     mode_numbers: tuple[int, ...]
     mode_names: tuple[str, ...]
     condition: NDArray[np.int64] | None = None
+    missing: dict[str, int] | None = None
 
     @property
     def n_samples(self) -> int:
@@ -701,6 +738,7 @@ def diagnose(
     smoothing_window: int = SMOOTHING_WINDOW,
     chunk_size: int = 200_000,
     progress: bool = False,
+    missing: Literal["error", "predict"] = "error",
 ) -> DiagnosisResult:
     """Run one FDD strategy on a run table.
 
@@ -726,6 +764,10 @@ def diagnose(
         Samples per kernel call (progress-bar granularity; results do not depend on it).
     progress : bool
         tqdm bar on stderr.
+    missing : {'error', 'predict'}
+        NaN in ``position_m`` / ``delta_p_pa``: rejected, or masked per channel
+        (:mod:`ehafdd.measurements` for the derived channels, :class:`IMMRunner`).
+        The counts are in ``DiagnosisResult.missing``.
 
     Returns
     -------
@@ -737,14 +779,16 @@ def diagnose(
         None if measurement_noise_cov is None else np.asarray(measurement_noise_cov, dtype=float),
     )  # fmt: skip
     runner = IMMRunner(spec, fast=fast, interacting=interacting, cutoff_hz=cutoff_hz,
-                       smoothing_window=smoothing_window)  # fmt: skip
+                       smoothing_window=smoothing_window, missing=missing)  # fmt: skip
     if causal:
         from .measurements import check_run
 
-        t, om, x, dp = check_run(run_df, p.actuator.sample_time)
+        t, om, x, dp = check_run(run_df, p.actuator.sample_time, missing)
         meas = runner._causal.process(om, x, dp, t=t)
     else:
-        meas = measurements_from_run(run_df, filtered=filtered, cutoff_hz=cutoff_hz, sample_time=p.actuator.sample_time)
+        meas = measurements_from_run(
+            run_df, filtered=filtered, cutoff_hz=cutoff_hz, sample_time=p.actuator.sample_time, missing=missing
+        )
     z = meas.z(spec.kind)
     T = z.shape[0]
     mus, xs = [], []
@@ -768,6 +812,7 @@ def diagnose(
         interacting=bool(interacting),
         mode_numbers=spec.mode_numbers,
         mode_names=tuple(p.condition(i).short for i in spec.mode_numbers),
+        missing=runner.missing_counts(),
     )
     if "condition" in run_df.columns:
         cond = pd.to_numeric(run_df["condition"], errors="coerce").to_numpy(dtype=float)

@@ -23,6 +23,28 @@ Cut-off: default :data:`DEFAULT_CUTOFF_HZ` = 55 Hz = 1.1 x 50 Hz (the thesis rul
 bandwidth of Table 5-8, 40 Hz, so that no dynamics the filters model are removed).  It
 is an argument everywhere.
 
+Missing samples (``missing='predict'``)
+---------------------------------------
+A NaN in ``position_m`` or ``delta_p_pa`` is a missing sample.  Rule (chosen so that a
+gap never corrupts samples outside the reach of the operators that see it):
+
+* a raw channel is NaN exactly where its input is NaN;
+* a *differentiated* channel is NaN wherever its difference stencil touches a missing
+  input: central differences (batch) of x at m give NaN velocity at m-1 and m+1 (the
+  one-sided edge stencils at the ends) and NaN acceleration at m-2, m, m+2; backward
+  differences (streaming) give NaN velocity at m, m+1 and acceleration at m..m+2;
+* a *filtered* channel: the Butterworth (an IIR filter) cannot run across NaN, so it
+  runs on the gap-filled signal -- linear interpolation between the neighbouring finite
+  samples in batch (:func:`fill_missing`), the last finite sample held in streaming
+  (causal, carried across chunks) -- and its output is masked (NaN) again at the
+  missing samples, then differentiated with the stencil rule above.  Samples next to a
+  gap therefore see the filled values through the filter's impulse response (for a few
+  missing samples the effect is below the channel's noise; the filters treat the
+  masked samples as absent, :func:`ehafdd.filters.base.mask_missing`).
+
+Pressure and position gaps are independent: a dP gap never touches the position,
+velocity or acceleration channels and vice versa.
+
 Streaming
 ---------
 :class:`CausalMeasurements` builds the same channels chunk by chunk with causal
@@ -54,12 +76,16 @@ __all__ = [
     "measurements_from_run",
     "CausalMeasurements",
     "check_run",
+    "MEASURED_COLUMNS",
+    "fill_missing",
 ]
 
 #: Default low-pass cut-off [Hz]: 1.1 x 50 Hz (above the 40 Hz highest bandwidth of Table 5-8).
 DEFAULT_CUTOFF_HZ = 55.0
 #: Columns a run must have.
 REQUIRED_COLUMNS = ("t", "omega_cmd", "position_m", "delta_p_pa")
+#: Measured channels that may hold NaN (missing samples) with ``missing='predict'``.
+MEASURED_COLUMNS = ("position_m", "delta_p_pa")
 
 
 @dataclass(frozen=True)
@@ -109,8 +135,11 @@ class Measurements:
         )
 
 
-def check_run(run: pd.DataFrame, sample_time: float | None = None) -> tuple[NDArray, ...]:
+def check_run(run: pd.DataFrame, sample_time: float | None = None, missing: str = "error") -> tuple[NDArray, ...]:
     """Validate a run table and return (t, omega, position, dP) as float arrays.
+
+    ``missing='predict'`` accepts NaN in ``position_m`` and ``delta_p_pa`` (missing
+    samples, masked by the filters); inf, and NaN in ``t`` / ``omega_cmd``, still raise.
 
     Raises
     ------
@@ -118,6 +147,9 @@ def check_run(run: pd.DataFrame, sample_time: float | None = None) -> tuple[NDAr
         Missing column, non-finite value (naming the first bad row), non-increasing or
         irregular time, or a sample period different from ``sample_time``.
     """
+    if missing not in ("error", "predict"):
+        raise DataError(f"missing must be 'error' or 'predict', got {missing!r}")
+    mask_nan = missing == "predict"
     if not isinstance(run, pd.DataFrame):
         raise DataError(f"run must be a pandas DataFrame, got {type(run).__name__}")
     missing = [c for c in REQUIRED_COLUMNS if c not in run.columns]
@@ -129,9 +161,11 @@ def check_run(run: pd.DataFrame, sample_time: float | None = None) -> tuple[NDAr
             a = run[c].to_numpy(dtype=float)
         except (TypeError, ValueError):
             raise DataError(f"column {c!r} is not numeric") from None
-        bad = ~np.isfinite(a)
+        bad = np.isinf(a) if (mask_nan and c in MEASURED_COLUMNS) else ~np.isfinite(a)
         if bad.any():
             raise DataError(f"column {c!r} has NaN or inf (first at row {int(np.argmax(bad))})")
+        if c in MEASURED_COLUMNS and not np.isfinite(a).any():
+            raise DataError(f"column {c!r} has no finite value")
         out.append(a)
     t = out[0]
     if t.shape[0] < 3:
@@ -183,10 +217,14 @@ def build_measurements(
     """
     t = np.asarray(t, dtype=float)
     om = np.asarray(omega, dtype=float)
-    x = np.asarray(position, dtype=float)
-    dp = np.asarray(delta_p, dtype=float)
+    x_in = np.asarray(position, dtype=float)
+    dp_in = np.asarray(delta_p, dtype=float)
     dt = float(np.median(np.diff(t)))
     fs = 1.0 / dt
+    # missing samples (NaN): filter / differentiate the linearly interpolated signal, then
+    # mask every output sample whose stencil touches a missing input (module docstring)
+    x, mx = fill_missing(x_in, "position_m")
+    dp, mp = fill_missing(dp_in, "delta_p_pa")
     x_f = butter_lowpass(x, cutoff_hz, fs, order)
     v_f = differentiate(x_f, dt)
     a_f = differentiate(v_f, dt)
@@ -194,6 +232,13 @@ def build_measurements(
         xp, v, p = x_f, v_f, butter_lowpass(dp, cutoff_hz, fs, order)
     else:
         xp, v, p = x, differentiate(x, dt), dp
+    if mx.any() or mp.any():
+        nx = np.where(mx, np.nan, 0.0)
+        n1 = np.gradient(nx, axis=0, edge_order=2)  # NaN exactly where the central stencil touches one
+        xp = np.where(mx, np.nan, xp)
+        v = v + n1
+        a_f = a_f + np.gradient(n1, axis=0, edge_order=2)
+        p = np.where(mp, np.nan, p)
     z_svsf = np.column_stack([xp, v, a_f, p])
     return Measurements(
         t=t,
@@ -210,19 +255,50 @@ def measurements_from_run(
     filtered: bool = False,
     cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     sample_time: float | None = None,
+    missing: str = "error",
 ) -> Measurements:
     """:func:`build_measurements` on a run table (columns :data:`REQUIRED_COLUMNS`).
+
+    ``missing='predict'`` keeps NaN position / dP samples (see the module docstring).
 
     Raises
     ------
     DataError
         See :func:`check_run`.
     """
-    t, om, x, dp = check_run(run, sample_time)
+    t, om, x, dp = check_run(run, sample_time, missing)
     try:
         return build_measurements(t, om, x, dp, filtered=filtered, cutoff_hz=cutoff_hz)
     except SignalError as exc:
         raise DataError(f"run: {exc}") from None
+
+
+def fill_missing(y: NDArray, name: str = "signal") -> tuple[NDArray, NDArray]:
+    """Linear interpolation over NaN samples (constant beyond the ends) and the NaN mask.
+
+    Used only to run the Butterworth filter and the differences across a gap; the
+    interpolated samples are masked again afterwards.
+
+    Raises
+    ------
+    DataError
+        If every sample is NaN.
+    """
+    miss = np.isnan(y)
+    if not miss.any():
+        return y, miss
+    ok = ~miss
+    if not ok.any():
+        raise DataError(f"column {name!r} has no finite value")
+    k = np.arange(y.shape[0])
+    return np.interp(k, k[ok], y[ok]), miss
+
+
+def _hold_last(y: NDArray, miss: NDArray, start: float) -> NDArray:
+    """Replace NaN by the last finite earlier sample (``start`` before the first one)."""
+    idx = np.where(miss, -1, np.arange(y.shape[0]))
+    np.maximum.accumulate(idx, out=idx)
+    return np.where(idx < 0, start, y[np.maximum(idx, 0)])
 
 
 class CausalMeasurements:
@@ -262,7 +338,8 @@ class CausalMeasurements:
         self.cutoff_hz = float(cutoff_hz)
         self._sos = butter_sos(cutoff_hz, 1.0 / sample_time, order)
         self._zi: NDArray | None = None  # (n_sections, 2, 2): position, dP
-        self._last: NDArray | None = None  # last [x_raw, x_f, v_raw, v_f]
+        self._last: NDArray | None = None  # last [x_raw, x_f, v_raw, v_f] (NaN where missing)
+        self._hold = np.zeros(2)  # last finite [x, dP] (causal fill of the filter input)
         self.n_samples = 0
 
     def process(
@@ -285,10 +362,26 @@ class CausalMeasurements:
         if n == 0:
             e = np.empty((0, 2))
             return Measurements(tt, om, e, np.empty((0, 4)), self.filtered, self.cutoff_hz)
+        mx = np.isnan(x)
+        mp = np.isnan(dp)
         if self._zi is None:
+            # a leading NaN starts from the first finite sample of this chunk (0 if none)
+            x0 = float(x[~mx][0]) if (~mx).any() else 0.0
+            p0 = float(dp[~mp][0]) if (~mp).any() else 0.0
+            self._hold = np.array([x0, p0])
             zi0 = _sig.sosfilt_zi(self._sos)
-            self._zi = np.stack([zi0 * x[0], zi0 * dp[0]], axis=1)  # (sections, 2 channels, 2)
-            self._last = np.array([x[0], x[0], 0.0, 0.0])
+            self._zi = np.stack([zi0 * x0, zi0 * p0], axis=1)  # (sections, 2 channels, 2)
+            self._last = np.array([x[0], x0, 0.0, 0.0])  # x[0] NaN if missing
+        x_raw = x
+        dp_raw = dp
+        if mx.any() or mp.any():
+            # causal fill for the filter only: hold the last finite sample (carried across chunks)
+            x = _hold_last(x, mx, self._hold[0])
+            dp = _hold_last(dp, mp, self._hold[1])
+        if (~mx).any():
+            self._hold[0] = x_raw[~mx][-1]
+        if (~mp).any():
+            self._hold[1] = dp_raw[~mp][-1]
         xin = np.column_stack([x, dp])
         y, zi = _sig.sosfilt(self._sos, xin, axis=0, zi=self._zi.transpose(0, 2, 1))
         self._zi = zi.transpose(0, 2, 1)
@@ -296,13 +389,18 @@ class CausalMeasurements:
         last = self._last
         assert last is not None
         h = self.sample_time
-        xr_prev = np.concatenate([[last[0]], x[:-1]])
+        # missing samples: the filtered position is masked where its input was missing, so
+        # the backward differences are NaN over their stencil (v: k, k+1; a: k..k+2)
+        x_f = np.where(mx, np.nan, x_f)
+        dp_f = np.where(mp, np.nan, dp_f)
+        xr_prev = np.concatenate([[last[0]], x_raw[:-1]])
         xf_prev = np.concatenate([[last[1]], x_f[:-1]])
-        v_raw = (x - xr_prev) / h
+        v_raw = (x_raw - xr_prev) / h
         v_f = (x_f - xf_prev) / h
         vf_prev = np.concatenate([[last[3]], v_f[:-1]])
         a_f = (v_f - vf_prev) / h
-        self._last = np.array([x[-1], x_f[-1], v_raw[-1], v_f[-1]])
+        self._last = np.array([x_raw[-1], x_f[-1], v_raw[-1], v_f[-1]])
+        x, dp = x_raw, dp_raw
         self.n_samples += n
         if self.filtered:
             xp, v, p = x_f, v_f, dp_f

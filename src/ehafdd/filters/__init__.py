@@ -9,7 +9,7 @@ so ``import ehafdd.filters`` never triggers a numba compile).
 from __future__ import annotations
 
 from ._linalg import ScaledCholesky, joseph_update, scaled_cholesky, symmetrize
-from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood
+from .base import MISSING_R, EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood, mask_missing
 from .kalman import ExtendedKalmanFilter, KalmanFilter, kalman_gain, kalman_update
 from .svsf import SVSF, svsf_fbl_gain, svsf_vbl_gain, svsf_vbl_widths
 
@@ -18,6 +18,8 @@ __all__ = [
     "FilterState",
     "StepInfo",
     "gaussian_log_likelihood",
+    "mask_missing",
+    "MISSING_R",
     "KalmanFilter",
     "ExtendedKalmanFilter",
     "kalman_gain",

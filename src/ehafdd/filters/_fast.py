@@ -41,7 +41,20 @@ _LOG_2PI = math.log(2.0 * math.pi)
 #: LLVM fast-math flags: fused multiply-add and reciprocal division only (no NaN/inf assumptions).
 FASTMATH = {"contract", "arcp", "nsz"}
 
+#: Innovation variance of a missing channel (adds exactly 0 to log N, see filters.base.mask_missing).
+MISSING_R = 1.0 / (2.0 * math.pi)
+
 _step = nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")(step_components)
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _mask_channel(zi):
+    """(z_i or 0, 1 if observed else 0, 0 if observed else 1/(2 pi)) for a measurement that may be NaN."""
+    if zi == zi:
+        return zi, 1.0, 0.0
+    return 0.0, 0.0, MISSING_R
+
+
 _jac = nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")(jacobian_components)
 
 
@@ -419,16 +432,17 @@ def _run_imm_ekf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
     c_log2pi = 2.0 * _LOG_2PI
     for k in range(T):
         u = om_prev[0]
-        z0 = z[k, 0]
-        z1 = z[k, 1]
+        z0, h0, c0 = _mask_channel(z[k, 0])
+        z1, h1, c1 = _mask_channel(z[k, 1])
+        h01 = h0 * h1
         _mix(n, Pi, mu, X, P, cbar, W, X0, P0, interacting)
         for j in range(n):
             _predict(j, u, coeffs, act, scheme, nsub, Q, X0, P0, xp, Pp)
-            e0 = z0 - xp[0]
-            e1 = z1 - xp[3]
-            S00 = Pp[0, 0] + R00
-            S01 = Pp[0, 3] + R01
-            S11 = Pp[3, 3] + R11
+            e0 = (z0 - xp[0]) * h0
+            e1 = (z1 - xp[3]) * h1
+            S00 = (Pp[0, 0] + R00) * h0 + c0
+            S01 = (Pp[0, 3] + R01) * h01
+            S11 = (Pp[3, 3] + R11) * h1 + c1
             # equilibrated 2x2 Cholesky: C = [[1, c], [c, 1]], L = [[1, 0], [c, l]]
             if not (S00 > 0.0 and S11 > 0.0):
                 stats[0] += 1
@@ -450,9 +464,9 @@ def _run_imm_ekf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
             ll[j] = -0.5 * (maha + math.log(S00 * S11 * piv) + c_log2pi)
             # S^-1 = D C^-1 D, C^-1 = [[1 + c^2/piv, -c/piv], [-c/piv, 1/piv]]
             ip = il * il
-            Si00 = (1.0 + c * c * ip) * d0 * d0
-            Si01 = -c * ip * d0 * d1
-            Si11 = ip * d1 * d1
+            Si00 = (1.0 + c * c * ip) * d0 * d0 * h0
+            Si01 = -c * ip * d0 * d1 * h01
+            Si11 = ip * d1 * d1 * h1
             for a in range(4):
                 ph0 = Pp[a, 0]
                 ph1 = Pp[a, 3]
@@ -470,8 +484,8 @@ def _run_imm_ekf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
                     v = AP[a, b] - AP[a, 0] * k0[b] - AP[a, 3] * k1[b] + kr0 * k0[b] + kr1 * k1[b]
                     P[j, a, b] = v
                     P[j, b, a] = v
-            E[j, 0] = z0 - X[j, 0]
-            E[j, 1] = z1 - X[j, 3]
+            E[j, 0] = (z0 - X[j, 0]) * h0
+            E[j, 1] = (z1 - X[j, 3]) * h1
         _probabilities(n, cbar, ll, mu, stats)
         _combine(k, n, mu, X, mu_out, x_out)
         om_prev[0] = omega[k]
@@ -503,6 +517,10 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
     L2 = np.zeros((4, 4))
     Li2 = np.zeros((4, 4))
     Pinv = np.empty((4, 4))
+    Pw = np.empty((4, 4))
+    zk = np.empty(4)
+    hk = np.empty(4)
+    ck = np.empty(4)
     Dinv2 = np.empty(4)
     ab = np.empty(4)
     wid = np.empty(4)
@@ -517,13 +535,20 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
         _mix(n, Pi, mu, X, P, cbar, W, X0, P0, interacting)
         for j in range(n):  # eqs. (3-10)/(3-12): a priori step
             _predict(j, u, coeffs, act, scheme, nsub, Q, X0, P0, XP[j], PP[j])
+        for a in range(4):  # missing channels (NaN): see mask_missing / the SoA kernel
+            zk[a], hk[a], ck[a] = _mask_channel(z[k, a])
         for j in range(n):  # eqs. (3-11)/(3-12), likelihood (3-25 corrected)
             Pp = PP[j]
             for a in range(4):
-                EE[j, a] = z[k, a] - XP[j, a]
+                EE[j, a] = (zk[a] - XP[j, a]) * hk[a]
                 for b in range(4):
-                    S[a, b] = Pp[a, b] + R[a, b]
+                    S[a, b] = (Pp[a, b] + R[a, b]) * hk[a] * hk[b]
+                S[a, a] += ck[a]
             det = _ldl_inv4(S, L, DI[j], LI[j], SI[j], stats, want_si)
+            if want_si:
+                for a in range(4):
+                    for b in range(4):
+                        SI[j, a, b] *= hk[a] * hk[b]
             maha = _maha4(EE[j], DI[j], LI[j])
             if det > 1e-300 and det < 1e300:
                 logdet = math.log(det)
@@ -536,7 +561,7 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
             Pp = PP[j]
             Si = SI[j]
             for a in range(4):
-                ab[a] = abs(EE[j, a]) + gamma * abs(E[j, a])
+                ab[a] = (abs(EE[j, a]) + gamma * abs(E[j, a])) * hk[a]
             diag_gain = True
             if boundary == 0:
                 for a in range(4):
@@ -547,7 +572,11 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
             else:
                 if psi_shape == 0:
                     # diagonal of psi = S P^-1 diag(Abar): Abar_i (1 + [R P^-1]_ii)
-                    _ldl_inv4(Pp, L2, Dinv2, Li2, Pinv, stats, True)
+                    for a in range(4):
+                        for b in range(4):
+                            Pw[a, b] = Pp[a, b] * hk[a] * hk[b]
+                        Pw[a, a] += 1.0 - hk[a]
+                    _ldl_inv4(Pw, L2, Dinv2, Li2, Pinv, stats, True)
                     for a in range(4):
                         s = 0.0
                         for c in range(4):
@@ -559,9 +588,9 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
                         for c in range(4):
                             g += Pp[a, c] * Si[c, a]
                         wid[a] = ab[a] / g if g > 0.0 else np.inf
-                n_out = 0
+                n_out = 0  # a missing channel (Abar_i = 0) is inside the layer
                 for a in range(4):
-                    if wid[a] >= psi[a]:
+                    if hk[a] != 0.0 and wid[a] >= psi[a]:
                         n_out += 1
                 if saturation == 1 and n_out > 0:
                     n_out = 4
@@ -574,7 +603,7 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
                 else:
                     diag_gain = False
                     for a in range(4):
-                        if saturation == 0 and wid[a] >= psi[a]:
+                        if hk[a] != 0.0 and saturation == 0 and wid[a] >= psi[a]:
                             for b in range(4):
                                 K[a, b] = 0.0
                             den = abs(EE[j, a])
@@ -599,7 +628,7 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
                     X[j, a] = s
                 _joseph_full4(Pp, K, R, P[j], AP, KR)
             for a in range(4):
-                E[j, a] = z[k, a] - X[j, a]
+                E[j, a] = (zk[a] - X[j, a]) * hk[a]
         _probabilities(n, cbar, ll, mu, stats)
         _combine(k, n, mu, X, mu_out, x_out)
         om_prev[0] = omega[k]
@@ -938,8 +967,10 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
     c_log2pi = 2.0 * _LOG_2PI
     for k in range(T):
         u = om_prev[0]
-        z0 = z[k, 0]
-        z1 = z[k, 1]
+        # missing channels (NaN): H row, innovation and gain column 0, S_ii = 1/(2 pi) (mask_missing)
+        z0, h0, c0 = _mask_channel(z[k, 0])
+        z1, h1, c1 = _mask_channel(z[k, 1])
+        h01 = h0 * h1
         _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting)
         _predict_soa(n, u, C, act, scheme, Q, X0, P0, XP, PP)
         for j in range(n):
@@ -953,11 +984,11 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
             p22 = PP[7, j]
             p23 = PP[8, j]
             p33 = PP[9, j]
-            e0 = z0 - XP[0, j]
-            e1 = z1 - XP[3, j]
-            S00 = p00 + R00
-            S01 = p03 + R01
-            S11 = p33 + R11
+            e0 = (z0 - XP[0, j]) * h0
+            e1 = (z1 - XP[3, j]) * h1
+            S00 = (p00 + R00) * h0 + c0
+            S01 = (p03 + R01) * h01
+            S11 = (p33 + R11) * h1 + c1
             # LDL^T of the 2x2 S (scaled pivot test as in _ldl_s)
             i0 = 1.0 / S00
             l10 = S01 * i0
@@ -969,10 +1000,10 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
             w1 = e1 - l10 * e0
             ll[j] = e0 * e0 * i0 + w1 * w1 * i1  # Mahalanobis term; log det added below
             dets[j] = S00 * D1
-            # S^-1 = [[i0 + l10^2 i1, -l10 i1], [-l10 i1, i1]]
-            si00 = i0 + l10 * l10 * i1
-            si01 = -l10 * i1
-            si11 = i1
+            # S^-1 = [[i0 + l10^2 i1, -l10 i1], [-l10 i1, i1]], zero on missing channels
+            si00 = (i0 + l10 * l10 * i1) * h0
+            si01 = -l10 * i1 * h01
+            si11 = i1 * h1
             # K = P H^T S^-1, H^T picks columns 0 and 3 of P
             k00 = p00 * si00 + p03 * si01
             k01 = p00 * si01 + p03 * si11
@@ -1029,9 +1060,13 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
         _finish_step(k, n, cbar, ll, mu, Xs, mu_out, x_out, stats)
         om_prev[0] = omega[k]
     _from_soa(Xs, Ps, X, P, n)
+    if T > 0:
+        zl0, hl0, _c0 = _mask_channel(z[T - 1, 0])
+        zl1, hl1, _c1 = _mask_channel(z[T - 1, 1])
+        for j in range(n):
+            E[j, 0] = (zl0 - X[j, 0]) * hl0
+            E[j, 1] = (zl1 - X[j, 3]) * hl1
     for j in range(n):
-        E[j, 0] = z[T - 1, 0] - X[j, 0] if T > 0 else E[j, 0]
-        E[j, 1] = z[T - 1, 1] - X[j, 3] if T > 0 else E[j, 1]
         stats[0] += nbad[j]
         stats[1] += nweak[j]
 
@@ -1080,10 +1115,25 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
     vbl = boundary != 0
     for k in range(T):
         u = om_prev[0]
-        z0 = z[k, 0]
-        z1 = z[k, 1]
-        z2 = z[k, 2]
-        z3 = z[k, 3]
+        # missing channels (NaN): zero innovation, Abar, gain row and column; S_ii = 1/(2 pi)
+        z0, h0, c0 = _mask_channel(z[k, 0])
+        z1, h1, c1 = _mask_channel(z[k, 1])
+        z2, h2, c2 = _mask_channel(z[k, 2])
+        z3, h3, c3 = _mask_channel(z[k, 3])
+        h01 = h0 * h1
+        h02 = h0 * h2
+        h03 = h0 * h3
+        h12 = h1 * h2
+        h13 = h1 * h3
+        h23 = h2 * h3
+        g0 = 1.0 - h0  # unit diagonal of the padded P block for the VBL widths
+        g1 = 1.0 - h1
+        g2 = 1.0 - h2
+        g3 = 1.0 - h3
+        m0 = h0 == 0.0
+        m1 = h1 == 0.0
+        m2 = h2 == 0.0
+        m3 = h3 == 0.0
         _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting)
         _predict_soa(n, u, C, act, scheme, Q, X0, P0, XP, PP)
         for j in range(n):
@@ -1097,13 +1147,14 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
             p22 = PP[7, j]
             p23 = PP[8, j]
             p33 = PP[9, j]
-            e0 = z0 - XP[0, j]
-            e1 = z1 - XP[1, j]
-            e2 = z2 - XP[2, j]
-            e3 = z3 - XP[3, j]
+            e0 = (z0 - XP[0, j]) * h0
+            e1 = (z1 - XP[1, j]) * h1
+            e2 = (z2 - XP[2, j]) * h2
+            e3 = (z3 - XP[3, j]) * h3
             i0, i1, i2, i3, m10, m20, m21, m30, m31, m32, det, bad, weak = _ldl_s(
-                p00 + r00, p01 + r01, p02 + r02, p03 + r03, p11 + r11,
-                p12 + r12, p13 + r13, p22 + r22, p23 + r23, p33 + r33,
+                (p00 + r00) * h0 + c0, (p01 + r01) * h01, (p02 + r02) * h02, (p03 + r03) * h03,
+                (p11 + r11) * h1 + c1, (p12 + r12) * h12, (p13 + r13) * h13,
+                (p22 + r22) * h2 + c2, (p23 + r23) * h23, (p33 + r33) * h3 + c3,
             )  # fmt: skip
             nbad[j] += bad
             nweak[j] += weak
@@ -1113,10 +1164,10 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
             maha = e0 * e0 * i0 + w1 * w1 * i1 + w2 * w2 * i2 + w3 * w3 * i3
             ll[j] = maha  # log det added below (scalar libm call)
             PP[0, j] = det  # reuse: det of S is needed for the likelihood only
-            b0 = abs(e0) + gamma * abs(Es[0, j])
-            b1 = abs(e1) + gamma * abs(Es[1, j])
-            b2 = abs(e2) + gamma * abs(Es[2, j])
-            b3 = abs(e3) + gamma * abs(Es[3, j])
+            b0 = (abs(e0) + gamma * abs(Es[0, j])) * h0
+            b1 = (abs(e1) + gamma * abs(Es[1, j])) * h1
+            b2 = (abs(e2) + gamma * abs(Es[2, j])) * h2
+            b3 = (abs(e3) + gamma * abs(Es[3, j])) * h3
             # saturated (SVSF) diagonal gain Abar_i / max(|E_i|, psi_i), eq. (2-43) corrected
             d0 = b0 / (abs(e0) if abs(e0) > ps0 else ps0)
             d1 = b1 / (abs(e1) if abs(e1) > ps1 else ps1)
@@ -1139,6 +1190,17 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
                 Ps[9, j] = (1.0 - d3) * (1.0 - d3) * p33 + d3 * d3 * r33
             else:
                 s00, s01, s02, s03, s11, s12, s13, s22, s23, s33 = _inv_s(i0, i1, i2, i3, m10, m20, m21, m30, m31, m32)
+                # P H_m^T S_m^-1 = P (S_m^-1 with the missing rows / columns zeroed)
+                s00 *= h0
+                s01 *= h01
+                s02 *= h02
+                s03 *= h03
+                s11 *= h1
+                s12 *= h12
+                s13 *= h13
+                s22 *= h2
+                s23 *= h23
+                s33 *= h3
                 # Kalman gain K = P S^-1 (full 4x4, P and S^-1 symmetric)
                 k00 = p00 * s00 + p01 * s01 + p02 * s02 + p03 * s03
                 k01 = p00 * s01 + p01 * s11 + p02 * s12 + p03 * s13
@@ -1159,8 +1221,9 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
                 # VBL widths (eq. 2-46 corrected)
                 if psi_shape == 0:
                     j0, j1, j2, j3, n10, n20, n21, n30, n31, n32, _d, bad2, weak2 = _ldl_s(
-                        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33
-                    )
+                        p00 * h0 + g0, p01 * h01, p02 * h02, p03 * h03, p11 * h1 + g1,
+                        p12 * h12, p13 * h13, p22 * h2 + g2, p23 * h23, p33 * h3 + g3,
+                    )  # fmt: skip
                     nbad[j] += bad2
                     nweak[j] += weak2
                     q00, q01, q02, q03, q11, q12, q13, q22, q23, q33 = _inv_s(
@@ -1176,10 +1239,10 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
                     wd1 = b1 / k11 if k11 > 0.0 else np.inf
                     wd2 = b2 / k22 if k22 > 0.0 else np.inf
                     wd3 = b3 / k33 if k33 > 0.0 else np.inf
-                o0 = w0 >= ps0
-                o1 = wd1 >= ps1
-                o2 = wd2 >= ps2
-                o3 = wd3 >= ps3
+                o0 = (w0 >= ps0) & (not m0)
+                o1 = (wd1 >= ps1) & (not m1)
+                o2 = (wd2 >= ps2) & (not m2)
+                o3 = (wd3 >= ps3) & (not m3)
                 if saturation == 1:
                     anyo = o0 | o1 | o2 | o3
                     o0 = anyo
@@ -1270,10 +1333,10 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
             Xs[1, j] = x1n
             Xs[2, j] = x2n
             Xs[3, j] = x3n
-            Es[0, j] = z0 - x0n
-            Es[1, j] = z1 - x1n
-            Es[2, j] = z2 - x2n
-            Es[3, j] = z3 - x3n
+            Es[0, j] = (z0 - x0n) * h0
+            Es[1, j] = (z1 - x1n) * h1
+            Es[2, j] = (z2 - x2n) * h2
+            Es[3, j] = (z3 - x3n) * h3
         for j in range(n):  # log det S (libm call, kept out of the vectorised loop)
             det = PP[0, j]
             ll[j] = -0.5 * (ll[j] + math.log(det) + c_log2pi)

@@ -21,10 +21,13 @@ from numpy.typing import ArrayLike, NDArray
 from ..model import ModelConfig, jacobian_components, step_components
 from ..params import ActuatorParams, Condition
 
-__all__ = ["FilterState", "StepInfo", "EHAModeModel", "gaussian_log_likelihood"]
+__all__ = ["FilterState", "StepInfo", "EHAModeModel", "gaussian_log_likelihood", "mask_missing", "MISSING_R"]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 _DEFAULT_CONFIG = ModelConfig()
+#: Innovation variance given to a missing channel: with e_i = 0 it adds
+#: -(log(1/(2 pi)) + log(2 pi)) / 2 = 0 to log N, i.e. nothing.
+MISSING_R = 1.0 / (2.0 * np.pi)
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,37 @@ def gaussian_log_likelihood(maha: float, logdet: float, m: int) -> float:
     .. math:: \log\Lambda = -\tfrac12\left(e^T S^{-1} e + \log\det S + m\log 2\pi\right)
     """
     return -0.5 * (maha + logdet + m * _LOG_2PI)
+
+
+def mask_missing(
+    z: NDArray[np.float64], H: NDArray[np.float64], R: NDArray[np.float64]
+) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    r"""Per-channel masking of missing (NaN) measurements, the exact likelihood trick.
+
+    For a missing channel i the row i of H is set to 0, z_i to 0 (so E_i = 0), and row /
+    column i of R to 0 except :math:`R_{ii} = 1/(2\pi)`.  Then S = H P H^T + R is block
+    diagonal with the observed block unchanged and :math:`S_{ii} = 1/(2\pi)`, so
+
+    * the gain K = P H^T S^-1 has a zero column i (channel i corrects nothing);
+    * :math:`\log N(E; 0, S) = \log N(E_o; 0, S_{oo})`: channel i adds
+      :math:`-\tfrac12(0 + \log(1/2\pi) + \log 2\pi) = 0`;
+    * the Joseph form with this H and R equals the reduced-dimension one.
+
+    Returns
+    -------
+    observed : ndarray of bool, shape (m,)
+    z_filled : ndarray, shape (m,)
+        z with 0 at missing channels.
+    H_masked, R_masked : ndarray
+    """
+    z = np.asarray(z, dtype=float)
+    obs = ~np.isnan(z)
+    if obs.all():
+        return obs, z, H, R
+    zf = np.where(obs, z, 0.0)
+    Hm = H * obs[:, None]
+    Rm = R * np.outer(obs, obs) + np.diag(np.where(obs, 0.0, MISSING_R))
+    return obs, zf, Hm, Rm
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import ParameterError
 from ..model import H_EKF
 from ._linalg import ScaledCholesky, joseph_update, scaled_cholesky, symmetrize
-from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood
+from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood, mask_missing
 
 __all__ = ["KalmanFilter", "ExtendedKalmanFilter", "kalman_gain", "kalman_update"]
 
@@ -54,15 +54,23 @@ def kalman_gain(P_pred: NDArray, H: NDArray, R: NDArray) -> tuple[NDArray, NDArr
 
 
 def kalman_update(x_pred: NDArray, P_pred: NDArray, z: NDArray, H: NDArray, R: NDArray) -> tuple[FilterState, StepInfo]:
-    """Measurement update of the KF/EKF (eqs. 3-5..3-8, Joseph covariance)."""
-    e = z - H @ x_pred
-    K, S, ch = kalman_gain(P_pred, H, R)
+    """Measurement update of the KF/EKF (eqs. 3-5..3-8, Joseph covariance).
+
+    A NaN entry of ``z`` is a missing channel (GUIDE section 7, ``--missing predict``):
+    :func:`~ehafdd.filters.base.mask_missing` zeroes its row of H and its innovation and
+    sets its row/column of R to 1/(2 pi) on the diagonal, so it gets zero gain and adds
+    exactly 0 to log N (the likelihood is the Gaussian density of the observed channels;
+    equal to the reduced-dimension update, tested).  All channels missing = prediction.
+    """
+    obs, zf, Hm, Rm = mask_missing(z, H, R)
+    e = np.where(obs, zf - H @ x_pred, 0.0)
+    K, S, ch = kalman_gain(P_pred, Hm, Rm)
     x = x_pred + K @ e
-    P = joseph_update(P_pred, K, H, R)
+    P = joseph_update(P_pred, K, Hm, Rm)
     w = ch.whiten(e)
     maha = float(w @ w)
     ll = gaussian_log_likelihood(maha, ch.logdet(), e.shape[0])
-    state = FilterState(x=x, P=P, e_post=z - H @ x)
+    state = FilterState(x=x, P=P, e_post=np.where(obs, zf - H @ x, 0.0))
     return state, StepInfo(x_pred, P_pred, e, S, K, ll, maha)
 
 

@@ -36,6 +36,16 @@ channel); ``saturation='all'`` switches every channel to the saturated SVSF gain
 as one channel saturates (the all-or-nothing combined SVSF-KF of the literature).
 
 Covariance: Joseph form of eq. (2-44) with the gain actually used (errata A5).
+
+Missing channels (NaN in z, ``--missing predict``): E_i = 0, Abar_i = 0 and E_post,i = 0,
+S, the Kalman gain and the likelihood use the masked H, R of
+:func:`~ehafdd.filters.base.mask_missing`; the VBL widths use the observed block of
+H P H^T.  The gain *column* of a missing channel is always 0 (nothing is corrected from
+it).  Its state row: FBL and saturated VBL rows are Abar_i / max(|E_i|, psi_i) = 0; in the
+VBL a missing channel has width Abar_i (...) = 0, so it is inside the layer and its row is
+the Kalman row of the masked Kalman gain (the state is corrected from the observed
+channels, as the Kalman filter would); it never triggers ``saturation='all'``.  With every
+observed channel inside, the masked VBL equals the masked Kalman filter.
 The likelihood uses the a priori error and S = H P H^T + R like the EKF.
 """
 
@@ -50,7 +60,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import ParameterError
 from ..model import H_SVSF
 from ._linalg import joseph_update, scaled_cholesky, symmetrize
-from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood
+from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood, mask_missing
 
 __all__ = ["SVSF", "svsf_fbl_gain", "svsf_vbl_widths", "svsf_vbl_gain", "BOUNDARY", "SATURATION", "PSI_SHAPE"]
 
@@ -93,13 +103,19 @@ def svsf_vbl_gain(
     H: NDArray,
     H_pinv: NDArray,
     saturation: str,
+    observed: NDArray | None = None,
 ) -> NDArray:
     """VBL gain: Kalman rows inside the layer, saturated SVSF rows outside (eq. 2-46).
 
     Rows are taken in channel space (H K); for H = I4 they are the rows of K.
+    ``observed`` (bool, (m,)) marks the measured channels: a missing channel has
+    E_i = Abar_i = 0, hence width 0, and is always inside the layer (its row is the Kalman
+    row of the masked gain; with ``'all'`` saturated, the SVSF row, which is 0).
     """
     K_sat = svsf_fbl_gain(e_pred, abar, psi_max, H_pinv)
     out = psi >= psi_max
+    if observed is not None:
+        out = out & observed  # a missing channel (Abar_i = 0, psi_i = 0) is inside the layer
     if saturation == "all":
         return K_sat if out.any() else K_kf
     if not out.any():
@@ -190,25 +206,30 @@ class SVSF:
 
     def update(self, state: FilterState, x_pred: NDArray, P_pred: NDArray, z: ArrayLike):
         """A posteriori step: eqs. (3-11)..(3-16) (FBL) or (3-18)..(3-24) (VBL), corrected."""
-        z = np.asarray(z, dtype=float)
         H, R = self.H, self.R
-        e = z - H @ x_pred  # eq. (3-11)
-        HPHt = symmetrize(H @ P_pred @ H.T)
-        S = symmetrize(HPHt + R)  # eq. (3-12)
+        obs, zf, Hm, Rm = mask_missing(np.asarray(z, dtype=float), H, R)
+        full = bool(obs.all())
+        e = np.where(obs, zf - H @ x_pred, 0.0)  # eq. (3-11); 0 on missing channels
+        HPHt = symmetrize(Hm @ P_pred @ Hm.T)
+        S = symmetrize(HPHt + Rm)  # eq. (3-12) (observed block; 1/(2 pi) on missing channels)
         ch = scaled_cholesky(S, "innovation covariance S")
-        abar = np.abs(e) + self.memory * np.abs(state.e_post)
+        abar = np.where(obs, np.abs(e) + self.memory * np.abs(state.e_post), 0.0)
         if self.boundary == "fbl":
             K = svsf_fbl_gain(e, abar, self.psi, self.H_pinv)  # eq. (3-13) corrected
         else:
-            K_kf = P_pred @ H.T @ ch.inverse()
-            psi = svsf_vbl_widths(abar, HPHt, S, R, self.psi_shape)  # eq. (3-20) corrected
-            K = svsf_vbl_gain(e, abar, psi, self.psi, K_kf, H, self.H_pinv, self.saturation)  # eq. (3-21)
+            K_kf = P_pred @ Hm.T @ ch.inverse()
+            # widths of the observed block: (H P H^T)_oo inverted as diag-padded block matrix
+            HPHt_w = HPHt if full else HPHt + np.diag((~obs).astype(float))
+            psi = svsf_vbl_widths(abar, HPHt_w, S, R, self.psi_shape)  # eq. (3-20) corrected
+            K = svsf_vbl_gain(
+                e, abar, psi, self.psi, K_kf, H, self.H_pinv, self.saturation, None if full else obs
+            )  # eq. (3-21)
         x = x_pred + K @ e  # eq. (3-14)/(3-22)
-        P = joseph_update(P_pred, K, H, R)  # eq. (2-44) instead of (3-15)/(3-23)
+        P = joseph_update(P_pred, K, Hm, Rm)  # eq. (2-44) instead of (3-15)/(3-23)
         w = ch.whiten(e)
         maha = float(w @ w)
         ll = gaussian_log_likelihood(maha, ch.logdet(), e.shape[0])
-        new = FilterState(x=x, P=P, e_post=z - H @ x)  # eq. (3-16)/(3-24)
+        new = FilterState(x=x, P=P, e_post=np.where(obs, zf - H @ x, 0.0))  # eq. (3-16)/(3-24)
         return new, StepInfo(x_pred, P_pred, e, S, K, ll, maha)
 
     def step(self, state: FilterState, u: float, z: ArrayLike) -> tuple[FilterState, StepInfo]:
