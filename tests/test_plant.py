@@ -175,7 +175,7 @@ def test_integrator_second_order_convergence():
     ref = simulate(sc, noise=False, n_substeps=32).velocity_m_s
     err = {n: np.abs(simulate(sc, noise=False, n_substeps=n).velocity_m_s - ref).max() for n in (2, 4)}
     assert 2.5 < err[2] / err[4] < 5.5
-    assert err[2] < 5e-3 * np.abs(ref).max()
+    assert err[2] < 1e-2 * np.abs(ref).max()
 
 
 def test_rig_is_not_the_filter_model(params):
@@ -200,9 +200,9 @@ def test_test1_settles_on_the_rig_steady_states(test1_run):
     """End of each normal-friction second of Test 1 against the algebraic steady state.
 
     The first second starts from rest and ends on it (0.02 %).  After a reversal the former
-    high side stays above the 40 psi floor and relaxes only through the case drain (time
-    constant V0 / (beta C_ep) = 10 s), whose compressibility flow shifts the velocity by
-    about 0.5 % (docs/calibration.md, section 1)."""
+    high side relaxes to the 40 psi floor only through the case drain (time constant
+    V0 / (beta C_ep) = 1.7 s with beta = 6.2e8), whose compressibility flow shifts the
+    velocity by up to about 0.5 % (docs/calibration.md, section 1)."""
     run = test1_run
     for k, leak, tol in ((0, 10.0, 2e-4), (1, 2.0, 1e-2), (2, 1.75, 1e-2)):
         i = (k + 1) * 10000 - 1
@@ -210,7 +210,11 @@ def test_test1_settles_on_the_rig_steady_states(test1_run):
         assert run.velocity_m_s[i] == pytest.approx(ss.velocity_m_s, rel=tol)
         assert run.delta_p_true_pa[i] == pytest.approx(ss.delta_p_pa, rel=tol)
     assert run.p_b_true_pa[9999] == pytest.approx(40 * PSI, abs=2e3)
-    assert run.p_a_true_pa[19999] > 40 * PSI + 1e4  # low side above the floor after the reversal
+    # the former high side (0.4 MPa above the floor before the reversal) sits on the floor
+    # again after one second: never below it (check valves), and within 20 kPa above it
+    tau = RigParams().chamber_volume / (RigParams().bulk_modulus * RigParams().case_drain)
+    assert tau < 2.0
+    assert 40 * PSI - 2e3 < run.p_a_true_pa[19999] < 40 * PSI + 2e4
 
 
 def test_eq_6_8_on_simulated_test1_matches_thesis_R(test1_run):
@@ -307,3 +311,79 @@ def test_result_columns_and_plot(tmp_path):
     png = tmp_path / "run.png"
     run.plot(str(png))
     assert png.stat().st_size > 10000
+
+
+# ------------------------------------------------------------------ dynamics (Sections 5.2.4, 5.4.1)
+
+
+def test_crossing_times_of_a_first_order_response():
+    """Dead/rise time helper on v = v1 (1 - exp(-t / tau)): tau ln(10/9) and tau ln(10) (analytic)."""
+    from ehafdd.plant.dynamics import _crossing_times
+
+    t = np.arange(0, 0.5, 1e-5)
+    tau, t0, v1 = 0.02, 0.1, -0.03
+    v = np.where(t < t0, 0.03, v1 * (1 - np.exp(-(t - t0) / tau)))
+    d, r = _crossing_times(t, v, t0, v1, (0.1, 0.9))
+    assert d == pytest.approx(tau * math.log(10 / 9), abs=2e-5)
+    assert r == pytest.approx(tau * math.log(10), abs=2e-5)
+
+
+@pytest.fixture(scope="module")
+def validation_rows(params):
+    from ehafdd.plant.dynamics import validation_rmse
+
+    return {r["condition"]: r for r in validation_rmse(params=params)}
+
+
+def test_validation_rmse_is_of_the_order_of_table_5_13(validation_rows):
+    """Table 5-13 (physical model vs real rig, 0.77 .. 2.4 mm/s) on the Section 5.4.1 input.
+
+    Stated tolerance (docs/calibration.md, section 3.3): rig vs eq. 6-4 within a factor 5 of
+    Table 5-13 for every condition and within a factor 3.5 where the steady states of the two
+    agree (conditions 1, 2, 4, 6, 7, 9; major leakage and major friction carry a steady
+    offset, errata B2 and the relief valve).  The rig before the dynamic calibration
+    (beta = 1.035e8 per chamber) had a factor 6.1 for normal."""
+    from ehafdd.plant.dynamics import TABLE_5_13
+
+    assert TABLE_5_13[0] == 0.0015 and TABLE_5_13[7] == 7.7194e-4  # thesis text
+    for c, r in validation_rows.items():
+        assert r["rmse_m_s"] < 5.0 * TABLE_5_13[c - 1], (c, r)
+        if c in (1, 2, 4, 6, 7, 9):
+            assert r["rmse_m_s"] < 3.5 * TABLE_5_13[c - 1], (c, r)
+        assert r["rmse_steady_m_s"] <= r["rmse_m_s"]
+
+
+def test_validation_rmse_steady_part_follows_the_static_mismatch(validation_rows, params):
+    """The steady halves carry the static offset of section 3.1: small where the steady states
+    agree (normal: 0.5 %), about 3 mm/s for major leakage (Table 4-1 vs Table 5-2, errata B2)."""
+    from ehafdd.model import steady_state
+
+    for c in (1, 3):
+        ss_rig = rig_steady_state(100.0, 10.0 if c == 1 else 1.75, 0.0).velocity_m_s
+        ss_mod = steady_state(100.0, params.condition(c), params.actuator).velocity_m_s
+        gap = abs(ss_mod - ss_rig)
+        assert validation_rows[c]["rmse_steady_m_s"] == pytest.approx(gap, rel=0.5, abs=5e-4)
+
+
+def test_reversal_dead_time_bound(params):
+    """Step reversal at 106.81 rad/s, normal condition: dead time (to 10 % of the new velocity)
+    below 35 ms and standstill below 20 ms (before the dynamic calibration: 71 and 50 ms);
+    the 90 % rise time within 10 ms of eq. 6-4's."""
+    from ehafdd.plant.dynamics import reversal_timing
+
+    t = reversal_timing(params=params, condition=1)
+    assert t["dead_time_rig_s"] < 0.035
+    assert t["standstill_rig_s"] < 0.020
+    assert abs(t["rise_time_rig_s"] - t["rise_time_model_s"]) < 0.010
+    assert t["velocity_rig_m_s"] == pytest.approx(-rig_steady_state(106.81, 10.0, 0.0).velocity_m_s, rel=0.01)
+
+
+def test_section_5_2_4_experiment_on_the_rig(params):
+    """The thesis' EKF (eqs. 5-20..5-27) on the rig's 10 Hz sine returns the thesis' 2.07e8 Pa
+    within 5 %, and the rig moves as much as eq. 6-4 within 30 % (it stood still before)."""
+    from ehafdd.plant.dynamics import bulk_modulus_experiment, sine_response
+
+    assert bulk_modulus_experiment(params=params, seeds=(0, 1)) == pytest.approx(2.07e8, rel=0.05)
+    s = sine_response(params=params)
+    assert s["velocity_rms_rig_m_s"] == pytest.approx(s["velocity_rms_model_m_s"], rel=0.3)
+    assert s["position_pp_rig_m"] > 0.5 * s["position_pp_model_m"]

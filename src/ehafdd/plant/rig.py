@@ -78,10 +78,14 @@ RPM = 2.0 * math.pi / 60.0  # rad/s
 class RigParams:
     """Constants of the rig simulator (SI units).  Defaults are the calibrated values.
 
-    Geometry and mass are those of Tables 5-1/6-1.  The per-chamber bulk modulus is half
-    the thesis estimate 2.07e8 Pa because the thesis identified beta with the lumped
-    compressibility term V0/beta (errata A8): two chambers of V0 with beta_rig give the
-    same hydraulic stiffness 2 beta_rig A^2 / V0 = beta A^2 / V0 as the lumped model.
+    Geometry and mass are those of Tables 5-1/6-1.  The per-chamber effective bulk modulus
+    (6.2e8 Pa) is calibrated dynamically: it is the value for which the thesis' own
+    Section 5.2.4 procedure (the eq. 5-20 EKF on the 124.6 rad/s, 10 Hz sine) applied to the
+    rig returns the thesis result 2.07e8 Pa (:func:`ehafdd.plant.dynamics.fit_bulk_modulus`).
+    Eq. (5-20) has no Coulomb pressure swing at a reversal (its dP jumps by 2 a3 / A), so the
+    thesis estimate is an equivalent value of that model, lower than the rig's own; the
+    earlier choice beta_rig = 2.07e8 / 2 (errata A8, same small-signal stiffness) left the
+    rig standing still ~50 ms at each reversal and immobile at 10 Hz (docs/calibration.md).
 
     Parameters
     ----------
@@ -94,7 +98,7 @@ class RigParams:
     mass : float
         M [kg].
     bulk_modulus : float
-        Per-chamber effective bulk modulus [Pa].
+        Per-chamber effective bulk modulus [Pa] (oil, hoses and entrained air together).
     oil_density : float
         rho [kg/m^3].
     discharge_coefficient : float
@@ -141,7 +145,7 @@ class RigParams:
     piston_area: float = 1.52e-3
     chamber_volume: float = 1.08e-3
     mass: float = 7.38
-    bulk_modulus: float = 1.035e8
+    bulk_modulus: float = 6.2e8
     oil_density: float = 870.0
     discharge_coefficient: float = 0.7
     orifice_transition_pa: float = 5.0e3
