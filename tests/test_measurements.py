@@ -95,3 +95,108 @@ def test_build_measurements_shapes():
     assert m.z_ekf.shape == (1000, 2) and m.z_svsf.shape == (1000, 4) and m.cutoff_hz == 100.0
     assert list(m.to_pandas().columns) == ["t", "omega", "position_m", "velocity_m_s", "acceleration_m_s2",
                                            "delta_p_pa"]  # fmt: skip
+
+
+# --------------------------------------------------------------------------- missing samples
+
+
+def _expected_nan_batch(n, gaps):
+    """NaN pattern of central differences (np.gradient, edge_order=2) of a signal with NaN at ``gaps``."""
+    v = np.zeros(n, bool)
+    for m in gaps:
+        for k in (m - 1, m + 1):
+            if 0 < k < n - 1:
+                v[k] = True
+        if m <= 2:
+            v[0] = True  # one-sided 3-point stencil at the start
+        if m >= n - 3:
+            v[n - 1] = True
+    a = np.zeros(n, bool)
+    for m in np.flatnonzero(v):
+        for k in (m - 1, m + 1):
+            if 0 < k < n - 1:
+                a[k] = True
+        if m <= 2:
+            a[0] = True
+        if m >= n - 3:
+            a[n - 1] = True
+    return v, a
+
+
+@pytest.mark.parametrize("filtered", [False, True])
+def test_missing_samples_batch_rule(rng, filtered):
+    run = _sine_run(rng)
+    n = len(run)
+    gaps_x = [5000, 5001, 12000]
+    gaps_p = [8000]
+    holed = run.copy()
+    holed.loc[gaps_x, "position_m"] = np.nan
+    holed.loc[gaps_p, "delta_p_pa"] = np.nan
+    with pytest.raises(DataError, match="position_m"):
+        measurements_from_run(holed, filtered=filtered)
+    m = measurements_from_run(holed, filtered=filtered, missing="predict")
+    ref = measurements_from_run(run, filtered=filtered)
+    v_nan, a_nan = _expected_nan_batch(n, gaps_x)
+    xm = np.zeros(n, bool)
+    xm[gaps_x] = True
+    pm = np.zeros(n, bool)
+    pm[gaps_p] = True
+    np.testing.assert_array_equal(np.isnan(m.z_svsf[:, 0]), xm)
+    np.testing.assert_array_equal(np.isnan(m.z_svsf[:, 1]), v_nan)
+    np.testing.assert_array_equal(np.isnan(m.z_svsf[:, 2]), a_nan)  # acceleration of the filtered position
+    np.testing.assert_array_equal(np.isnan(m.z_svsf[:, 3]), pm)  # a dP gap touches no position channel
+    np.testing.assert_array_equal(np.isnan(m.z_ekf), np.isnan(m.z_svsf[:, [0, 3]]))
+    # samples outside the operators' reach are untouched: exactly for raw channels, and to
+    # 1e-9 of the channel range beyond 2000 samples (the Butterworth's impulse response)
+    ok = ~np.isnan(m.z_svsf)
+    if not filtered:
+        np.testing.assert_array_equal(m.z_svsf[ok[:, 0], 0], ref.z_svsf[ok[:, 0], 0])
+        np.testing.assert_array_equal(m.z_svsf[ok[:, 1], 1], ref.z_svsf[ok[:, 1], 1])
+        np.testing.assert_array_equal(m.z_svsf[ok[:, 3], 3], ref.z_svsf[ok[:, 3], 3])
+    far = np.ones(n, bool)
+    for g in gaps_x + gaps_p:
+        far[max(g - 2000, 0) : g + 2000] = False
+    scale = np.ptp(ref.z_svsf, axis=0)
+    assert np.all(np.abs(m.z_svsf[far] - ref.z_svsf[far]) <= 1e-9 * scale)
+    # near a gap the filled signal stays close to the real one (the gap is 2 samples)
+    near = ok.all(axis=1)
+    assert np.all(np.abs(m.z_svsf[near, 0] - ref.z_svsf[near, 0]) < 2e-6)
+
+
+@pytest.mark.parametrize("filtered", [False, True])
+def test_missing_samples_causal_chunks_equal_batch_and_stencil(rng, filtered):
+    run = _sine_run(rng, n=4000)
+    x = run["position_m"].to_numpy().copy()
+    dp = run["delta_p_pa"].to_numpy().copy()
+    om = run["omega_cmd"].to_numpy()
+    x[[0, 1000, 1001, 2999, 3000]] = np.nan
+    dp[[500, 3999]] = np.nan
+    one = CausalMeasurements(1e-4, filtered).process(om, x, dp)
+    cm = CausalMeasurements(1e-4, filtered)
+    edges = [0, 1, 7, 1000, 1001, 1002, 2999, 3000, 3500, 4000]
+    parts = [cm.process(om[a:b], x[a:b], dp[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    np.testing.assert_array_equal(np.concatenate([p.z_svsf for p in parts]), one.z_svsf)
+    xm = np.isnan(x)
+    v = xm | np.concatenate([[False], xm[:-1]])  # backward differences: k and k+1
+    a = v | np.concatenate([[False], v[:-1]])
+    np.testing.assert_array_equal(np.isnan(one.z_svsf[:, 0]), xm)
+    np.testing.assert_array_equal(np.isnan(one.z_svsf[:, 1]), v)
+    np.testing.assert_array_equal(np.isnan(one.z_svsf[:, 2]), a)
+    np.testing.assert_array_equal(np.isnan(one.z_svsf[:, 3]), np.isnan(dp))
+    # a position gap does not touch dP (before its own first gap dP equals the complete run's)
+    full = CausalMeasurements(1e-4, filtered).process(om, run["position_m"].to_numpy(), run["delta_p_pa"].to_numpy())
+    np.testing.assert_array_equal(one.z_svsf[:500, 3], full.z_svsf[:500, 3])
+    if not filtered:
+        ok = ~v
+        np.testing.assert_array_equal(one.z_svsf[ok, :2], full.z_svsf[ok, :2])
+
+
+def test_missing_all_nan_channel_rejected(rng):
+    run = _sine_run(rng, n=200)
+    run["delta_p_pa"] = np.nan
+    with pytest.raises(DataError, match="delta_p_pa"):
+        measurements_from_run(run, missing="predict")
+    run = _sine_run(rng, n=200)
+    run.loc[3, "position_m"] = np.inf
+    with pytest.raises(DataError, match="NaN or inf"):
+        measurements_from_run(run, missing="predict")

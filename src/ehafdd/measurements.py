@@ -36,8 +36,9 @@ gap never corrupts samples outside the reach of the operators that see it):
 * a *filtered* channel: the Butterworth (an IIR filter) cannot run across NaN, so it
   runs on the gap-filled signal -- linear interpolation between the neighbouring finite
   samples in batch (:func:`fill_missing`), the last finite sample held in streaming
-  (causal, carried across chunks) -- and its output is masked (NaN) again at the
-  missing samples, then differentiated with the stencil rule above.  Samples next to a
+  (causal, carried across chunks; a causal filter starts at the channel's first finite
+  sample and is NaN before it) -- and its output is masked (NaN) again at the missing
+  samples, then differentiated with the stencil rule above.  Samples next to a
   gap therefore see the filled values through the filter's impulse response (for a few
   missing samples the effect is below the channel's noise; the filters treat the
   masked samples as absent, :func:`ehafdd.filters.base.mask_missing`).
@@ -337,10 +338,41 @@ class CausalMeasurements:
         self.filtered = bool(filtered)
         self.cutoff_hz = float(cutoff_hz)
         self._sos = butter_sos(cutoff_hz, 1.0 / sample_time, order)
-        self._zi: NDArray | None = None  # (n_sections, 2, 2): position, dP
+        self._zi: list[NDArray | None] = [None, None]  # sosfilt states (n_sections, 2): position, dP
         self._last: NDArray | None = None  # last [x_raw, x_f, v_raw, v_f] (NaN where missing)
         self._hold = np.zeros(2)  # last finite [x, dP] (causal fill of the filter input)
         self.n_samples = 0
+
+    def _filter(self, c: int, y: NDArray, miss: NDArray) -> NDArray:
+        """Causal Butterworth of channel ``c`` (0 position, 1 dP), NaN at missing samples.
+
+        The filter starts (steady state) at the channel's first finite sample; until then
+        the output is NaN.  A missing sample is filled with the last finite one for the
+        filter only (carried across chunks), so any chunking gives the same output.
+        """
+        n = y.shape[0]
+        zi = self._zi[c]
+        if zi is None:
+            if miss.all():
+                return np.full(n, np.nan)
+            f = int(np.argmax(~miss))
+            self._zi[c] = _sig.sosfilt_zi(self._sos) * y[f]
+            self._hold[c] = y[f]
+            out = np.full(n, np.nan)
+            out[f:] = self._filter(c, y[f:], miss[f:])
+            return out
+        yy = y
+        if miss.any():
+            yy = _hold_last(y, miss, self._hold[c])
+            out_ok = ~miss
+            if out_ok.any():
+                self._hold[c] = y[out_ok][-1]
+        else:
+            self._hold[c] = y[-1]
+        out, self._zi[c] = _sig.sosfilt(self._sos, yy, zi=zi)
+        if miss.any():
+            out[miss] = np.nan
+        return out
 
     def process(
         self, omega: ArrayLike, position: ArrayLike, delta_p: ArrayLike, t: ArrayLike | None = None
@@ -364,35 +396,17 @@ class CausalMeasurements:
             return Measurements(tt, om, e, np.empty((0, 4)), self.filtered, self.cutoff_hz)
         mx = np.isnan(x)
         mp = np.isnan(dp)
-        if self._zi is None:
-            # a leading NaN starts from the first finite sample of this chunk (0 if none)
-            x0 = float(x[~mx][0]) if (~mx).any() else 0.0
-            p0 = float(dp[~mp][0]) if (~mp).any() else 0.0
-            self._hold = np.array([x0, p0])
-            zi0 = _sig.sosfilt_zi(self._sos)
-            self._zi = np.stack([zi0 * x0, zi0 * p0], axis=1)  # (sections, 2 channels, 2)
-            self._last = np.array([x[0], x0, 0.0, 0.0])  # x[0] NaN if missing
+        if self._last is None:
+            self._last = np.array([x[0], x[0], 0.0, 0.0])  # NaN where the first sample is missing
         x_raw = x
         dp_raw = dp
-        if mx.any() or mp.any():
-            # causal fill for the filter only: hold the last finite sample (carried across chunks)
-            x = _hold_last(x, mx, self._hold[0])
-            dp = _hold_last(dp, mp, self._hold[1])
-        if (~mx).any():
-            self._hold[0] = x_raw[~mx][-1]
-        if (~mp).any():
-            self._hold[1] = dp_raw[~mp][-1]
-        xin = np.column_stack([x, dp])
-        y, zi = _sig.sosfilt(self._sos, xin, axis=0, zi=self._zi.transpose(0, 2, 1))
-        self._zi = zi.transpose(0, 2, 1)
-        x_f, dp_f = y[:, 0], y[:, 1]
+        x_f = self._filter(0, x, mx)
+        dp_f = self._filter(1, dp, mp)
         last = self._last
         assert last is not None
         h = self.sample_time
-        # missing samples: the filtered position is masked where its input was missing, so
-        # the backward differences are NaN over their stencil (v: k, k+1; a: k..k+2)
-        x_f = np.where(mx, np.nan, x_f)
-        dp_f = np.where(mp, np.nan, dp_f)
+        # missing samples: the filtered position is NaN where its input was missing, so the
+        # backward differences are NaN over their stencil (v: k, k+1; a: k..k+2)
         xr_prev = np.concatenate([[last[0]], x_raw[:-1]])
         xf_prev = np.concatenate([[last[1]], x_f[:-1]])
         v_raw = (x_raw - xr_prev) / h
