@@ -79,3 +79,75 @@ def test_diagnose_errors(run_df, tmp_path, capsys):
     bad.to_parquet(src)
     assert main(["diagnose", str(src), "--strategy", "imm-ekf", "--out", str(out)]) == 2
     assert "condition" in capsys.readouterr().err
+
+
+def test_diagnose_reads_through_read_log(run_df, tmp_path, capsys):
+    """Column mapping, header units and --resample go through ehafdd.io.read_log."""
+    rig = pd.DataFrame(
+        {
+            "time [ms]": run_df["t"] * 1e3,
+            "cmd [rpm]": run_df["omega_cmd"] * 60 / (2 * np.pi),
+            "x_enc [mm]": run_df["position_m"] * 1e3,
+            "dP [bar]": run_df["delta_p_pa"] / 1e5,
+            "label": run_df["condition"],
+        }
+    )
+    src = tmp_path / "rig.csv"
+    rig.to_csv(src, index=False)
+    out_a = tmp_path / "a.parquet"
+    rc = main(["diagnose", str(src), "--strategy", "imm-ekf", "--columns", "omega_cmd=cmd,position_m=x_enc,"
+               "delta_p_pa=dP,condition=label", "--out", str(out_a), "--json"])  # fmt: skip
+    assert rc == 0
+    sa = json.loads(capsys.readouterr().out)
+    base = tmp_path / "run.parquet"
+    run_df.to_parquet(base)
+    out_b = tmp_path / "b.parquet"
+    assert main(["diagnose", str(base), "--strategy", "imm-ekf", "--out", str(out_b), "--json"]) == 0
+    sb = json.loads(capsys.readouterr().out)
+    # same run in other units and names: same probabilities (up to the unit round trip)
+    a = pd.read_parquet(out_a)[[f"mu_{i}" for i in range(1, 10)]].to_numpy()
+    b = pd.read_parquet(out_b)[[f"mu_{i}" for i in range(1, 10)]].to_numpy()
+    assert np.abs(a - b).max() < 1e-6
+    assert sa["accuracy"] == pytest.approx(sb["accuracy"], abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("mutate", "needle"),
+    [
+        (lambda d: d.assign(delta_p_pa=d["delta_p_pa"] * 100), "delta_p_pa"),  # wrong unit (out of range)
+        (lambda d: d.assign(t=d["t"].where(d.index != 50, d["t"][49])), "'t'"),  # duplicated time stamp
+        (lambda d: d.assign(position_m=d["position_m"].where(d.index != 7)), "missing='predict'"),  # NaN
+        (lambda d: d.iloc[:20], "too short"),
+    ],
+)
+def test_diagnose_bad_input_is_one_line_exit_2(run_df, tmp_path, capsys, mutate, needle):
+    src = tmp_path / "bad.csv"
+    mutate(run_df).to_csv(src, index=False)
+    out = tmp_path / "o.parquet"
+    assert main(["diagnose", str(src), "--strategy", "imm-ekf", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and "\n" not in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("strategy", ["imm-ekf", "imm-svsf-vbl"])
+def test_diagnose_missing_predict_reports_counts(run_df, tmp_path, capsys, strategy):
+    holed = run_df.copy()
+    holed.loc[[100, 2000, 2001], "position_m"] = np.nan
+    holed.loc[[2000, 3000], "delta_p_pa"] = np.nan
+    src = tmp_path / "holes.csv"
+    holed.to_csv(src, index=False)
+    out = tmp_path / "o.parquet"
+    rc = main(["diagnose", str(src), "--strategy", strategy, "--missing", "predict", "--out", str(out), "--json"])
+    assert rc == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["missing_in_log"] == {"position_m": 3, "delta_p_pa": 2}
+    assert s["missing"]["position_m"] == 3 and s["missing"]["delta_p_pa"] == 2
+    # sample 2000: x and dP missing; for the SVSF also v (x[2001] is missing) and a (v[1999] is)
+    assert s["missing"]["predict_only"] == 1
+    mu = pd.read_parquet(out)[[f"mu_{i}" for i in range(1, 10)]].to_numpy()
+    assert np.all(np.isfinite(mu))
+    np.testing.assert_allclose(mu.sum(axis=1), 1.0, atol=1e-12)
+    # text mode names the counts
+    assert main(["diagnose", str(src), "--strategy", strategy, "--missing", "predict", "--out", str(out)]) == 0
+    assert "masked samples" in capsys.readouterr().out

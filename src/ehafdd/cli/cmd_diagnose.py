@@ -11,13 +11,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import DataError, EhafddError
+from ..errors import EhafddError
 from ._common import add_command, add_params_option, get_params, print_json
 
 EXAMPLES = """\
   ehafdd diagnose run.parquet --strategy imm-svsf-vbl --out probs.parquet --json
   ehafdd diagnose run.csv --strategy imm-ekf --filtered --out probs.parquet
   ehafdd diagnose run.parquet --strategy imm-ekf --non-interacting --json --out probs.csv
+  ehafdd diagnose rig.csv --strategy imm-svsf-vbl --columns t=time,position_m=x_enc[mm] --units delta_p_pa=bar \\
+      --resample 10khz --missing predict --out probs.parquet
 """
 
 
@@ -28,14 +30,22 @@ def register(sub: Any) -> None:
         "diagnose",
         "mode probabilities of an IMM strategy on a logged run",
         EXAMPLES,
-        description="Run IMM-EKF, IMM-SVSF-FBL or IMM-SVSF-VBL on a run (Parquet or CSV with columns t, omega_cmd, "
-        "position_m, delta_p_pa; optional condition) and write per-sample mode probabilities (raw and 200-sample "
+        description="Run IMM-EKF, IMM-SVSF-FBL or IMM-SVSF-VBL on a run or rig log (CSV, Parquet or MAT, read and "
+        "validated by ehafdd.io.read_log: column mapping, units, resampling, NaN handling; canonical columns t, "
+        "omega_cmd, position_m, delta_p_pa or p_a_pa/p_b_pa, optional condition) and write per-sample mode probabilities (raw and 200-sample "
         "moving average) and combined state estimates to --out (written to a temporary file, then renamed). "
         "--json prints a summary; with a 'condition' column it includes the confusion matrix of mean mode "
         "probabilities (rows = model, columns = true condition, null for absent conditions) and the accuracy of "
         "the smoothed argmax.",
     )
-    p.add_argument("run", metavar="RUN", help="run file (.parquet or .csv)")
+    p.add_argument("run", metavar="RUN", help="run or rig log (CSV, Parquet, MAT; '-' for CSV on stdin)")
+    p.add_argument("--columns", default=None, metavar="SPEC",
+                   help="column mapping 'canonical=source,...' (units as source[mm]) or a TOML schema file")  # fmt: skip
+    p.add_argument("--units", default=None, metavar="SPEC", help="units 'position_m=mm,delta_p_pa=psi,...'")
+    p.add_argument("--resample", default=None, metavar="RATE", help="resample irregular logs, e.g. 10khz")
+    p.add_argument("--missing", choices=["error", "predict"], default="error",
+                   help="NaN position / pressure samples: reject (default) or mask them per channel "
+                   "(all channels missing = prediction-only step); the counts are reported")  # fmt: skip
     p.add_argument("--strategy", required=True, choices=["imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"])
     p.add_argument("--filtered", action="store_true", help="zero-phase low-pass of the measurements (filtered R)")
     p.add_argument("--cutoff", type=float, default=None, metavar="HZ", help="low-pass cut-off (default 55 Hz)")
@@ -53,26 +63,14 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _read_run(path: str) -> pd.DataFrame:
-    """Read a run table with pandas (Parquet or CSV)."""
-    p = Path(path)
-    if not p.exists():
-        raise DataError(f"{path}: no such file")
-    suffix = p.suffix.lower()
-    try:
-        if suffix in (".parquet", ".pq"):
-            df = pd.read_parquet(p)
-        elif suffix in (".csv", ".txt"):
-            df = pd.read_csv(p)
-        else:
-            raise DataError(f"{path}: unknown format '{suffix}' (use .parquet or .csv)")
-    except EhafddError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad input file
-        raise DataError(f"{path}: cannot read ({exc.__class__.__name__}: {exc})") from None
-    if len(df) == 0:
-        raise DataError(f"{path}: empty file")
-    return df
+def _read_run(args: argparse.Namespace, params: Any) -> pd.DataFrame:
+    """Read and validate the run with :func:`ehafdd.io.read_log` (mapping, units, resampling, NaN)."""
+    from ..io import read_log
+    from .cmd_monitor import _units
+
+    src = sys.stdin if args.run == "-" else args.run
+    return read_log(src, columns=args.columns, units=_units(args.units), resample=args.resample,
+                    missing=args.missing, params=params)  # fmt: skip
 
 
 def _write_table(df: pd.DataFrame, path: str) -> None:
@@ -105,6 +103,8 @@ def summary(res: Any) -> dict[str, Any]:
         "final_mode": res.final_mode,
         "mean_probabilities": res.mode_probabilities.mean(axis=0),
     }
+    if res.missing is not None and any(res.missing.values()):
+        out["missing"] = dict(res.missing)
     if res.condition is not None:
         conf = res.confusion()
         out["confusion"] = [[None if not np.isfinite(v) else float(v) for v in row] for row in conf]
@@ -119,16 +119,7 @@ def run(args: argparse.Namespace) -> int:
     from ..measurements import DEFAULT_CUTOFF_HZ
 
     params = get_params(args)
-    df = _read_run(args.run)
-    if "condition" in df.columns:
-        cond = pd.to_numeric(df["condition"], errors="coerce").to_numpy()
-        bad = ~np.isfinite(cond) | (cond != np.round(cond)) | (cond < 1) | (cond > params.n_modes)
-        if bad.any():
-            raise DataError(
-                f"{args.run}: column 'condition' must hold condition numbers 1..{params.n_modes} "
-                f"(first bad at row {int(np.argmax(bad))})"
-            )
-        df = df.assign(condition=cond.astype(np.int64))
+    df = _read_run(args, params)  # validated: labels 1..n, finite (or NaN with --missing predict)
     progress = not args.quiet and sys.stderr.isatty()
     res = diagnose(
         df,
@@ -141,11 +132,22 @@ def run(args: argparse.Namespace) -> int:
         saturation=args.saturation,
         psi_shape=args.psi_shape,
         progress=progress,
+        missing=args.missing,
     )
     _write_table(res.to_pandas(), args.out)
+    out = summary(res)
+    if args.missing == "predict":
+        out["missing_in_log"] = dict(df.attrs.get("missing", {}))
     if args.json:
-        print_json(summary(res))
+        print_json(out)
     else:
         names = res.mode_names[res.mode_numbers.index(res.final_mode)]
-        print(f"{args.strategy}: {res.n_samples} samples, final mode {res.final_mode} ({names}); wrote {args.out}")
+        extra = ""
+        if res.missing and any(res.missing.values()):
+            m = res.missing
+            per = ", ".join(f"{k} {v}" for k, v in m.items() if k != "predict_only")
+            extra = f"; masked samples: {per}; prediction-only steps {m['predict_only']}"
+        print(
+            f"{args.strategy}: {res.n_samples} samples, final mode {res.final_mode} ({names}){extra}; wrote {args.out}"
+        )
     return 0
