@@ -238,18 +238,60 @@ def test_cli_file_level_and_option_errors(tmp_path, capsys, csv_path):
         assert rc == 2 and len(err.strip().splitlines()) == 1, (argv, err)
 
 
-def test_missing_predict_is_refused_cleanly_by_the_filters(run_df, tmp_path, capsys):
-    d = run_df.iloc[:800].copy()
-    d.loc[100, "position_m"] = np.nan
+def _holed(run_df, seed=11):
+    d = run_df.copy()
+    r = np.random.default_rng(seed)
+    d.loc[r.random(N) < 0.03, "position_m"] = np.nan
+    d.loc[r.random(N) < 0.03, "delta_p_pa"] = np.nan
+    d.loc[2000:2004, ["position_m", "delta_p_pa"]] = np.nan  # prediction-only steps
+    d.loc[0, "position_m"] = np.nan  # a gap at the very first sample
+    return d
+
+
+@pytest.mark.parametrize("strategy", ["imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"])
+@pytest.mark.parametrize("filtered", [False, True])
+def test_chunked_monitoring_with_nan_equals_one_batch_run(run_df, strategy, filtered, params):
+    d = _holed(run_df)
+    with pytest.raises(DataError, match="missing"):
+        ConditionMonitor(strategy, params=params).process(d.iloc[:10])
+    batch = diagnose(d, strategy, params=params, causal=True, filtered=filtered, missing="predict")
+    mon = ConditionMonitor(strategy, params=params, filtered=filtered, decimate=1, missing="predict")
+    frames, a = [], 0
+    for size in _partition(N, seed=3 + len(strategy)):
+        frames.append(mon.process(d.iloc[a : a + size])[1])
+        a += size
+    out = pd.concat(frames, ignore_index=True)
+    modes = list(batch.mode_numbers)
+    mu = out[[f"mu_{c}" for c in modes]].to_numpy()
+    assert np.all(np.isfinite(mu)) and np.all(np.isfinite(out["est_position_m"]))
+    np.testing.assert_allclose(mu, batch.mode_probabilities, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out["est_position_m"], batch.state[:, 0], rtol=0, atol=1e-12)
+    counts = mon.missing_counts()
+    assert counts == batch.missing
+    assert counts["position_m"] == int(d["position_m"].isna().sum())
+    assert counts["predict_only"] >= 5
+
+
+def test_cli_missing_predict_reports_counts(run_df, tmp_path, capsys, params):
+    d = _holed(run_df).iloc[:3000]
     path = tmp_path / "gap.csv"
-    d.to_csv(path, index=False)
-    rc, _, err = _cli(["monitor", str(path), "--check", "--missing", "predict", "--json"], capsys)
-    assert rc == 0
+    d.to_csv(path, index=False, float_format="%.17g")
+    rc, stdout, _ = _cli(["monitor", str(path), "--check", "--missing", "predict", "--json"], capsys)
+    assert rc == 0 and json.loads(stdout)["missing"]["position_m"] == int(d["position_m"].isna().sum())
     out = tmp_path / "o.parquet"
-    rc, _, err = _cli(["monitor", str(path), "--strategy", "imm-ekf", "--missing", "predict", "--out", str(out)],
-                      capsys)  # fmt: skip
-    assert rc == 2 and "masking" in err and len(err.strip().splitlines()) == 1
-    assert not out.exists()
+    rc, _, err = _cli(["monitor", str(path), "--strategy", "imm-ekf", "--out", str(out)], capsys)
+    assert rc == 2 and "missing='predict'" in err and len(err.strip().splitlines()) == 1 and not out.exists()
+    rc, stdout, _ = _cli(["monitor", str(path), "--strategy", "imm-ekf", "--missing", "predict", "--chunk", "777",
+                          "--decimate", "1", "--out", str(out), "--json"], capsys)  # fmt: skip
+    assert rc == 0
+    summary = json.loads(stdout.strip().splitlines()[-1])["summary"]
+    both = int((d["position_m"].isna() & d["delta_p_pa"].isna()).sum())
+    assert summary["missing"] == {"position_m": int(d["position_m"].isna().sum()),
+                                  "delta_p_pa": int(d["delta_p_pa"].isna().sum()), "predict_only": both}  # fmt: skip
+    table = pd.read_parquet(out)
+    batch = diagnose(d, "imm-ekf", params=params, causal=True, missing="predict")
+    np.testing.assert_allclose(table[[f"mu_{c}" for c in range(1, 10)]].to_numpy(), batch.mode_probabilities,
+                               atol=1e-12)  # fmt: skip
 
 
 def test_sigkill_during_monitor_leaves_no_output(run_df, tmp_path):

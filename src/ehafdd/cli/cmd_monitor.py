@@ -58,7 +58,8 @@ def register(sub: Any) -> None:
     p.add_argument("--units", default=None, metavar="SPEC", help="units 'position_m=mm,delta_p_pa=psi,...'")
     p.add_argument("--resample", default=None, metavar="RATE", help="resample irregular logs, e.g. 10khz")
     p.add_argument("--missing", choices=["error", "predict"], default="error",
-                   help="NaN measurements: reject (default) or mask (needs masking support in the filters)")  # fmt: skip
+                   help="NaN position / pressure samples: reject (default) or mask them per channel (all channels "
+                   "missing = prediction-only step); the counts are in the summary")  # fmt: skip
     p.add_argument("--filtered", action="store_true", help="causal low-pass of the measurements (filtered R)")
     p.add_argument("--cutoff", type=float, default=None, metavar="HZ", help="low-pass cut-off (default 55 Hz)")
     p.add_argument("--hysteresis", type=float, default=0.1, metavar="H",
@@ -112,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         decimate=args.decimate,
         hold=_hold_samples(args.hold, params),
         interacting=not args.non_interacting,
+        missing=args.missing,
     )
     common = dict(columns=args.columns, units=_units(args.units), resample=args.resample, missing=args.missing,
                   params=params)  # fmt: skip
@@ -173,6 +175,13 @@ def run(args: argparse.Namespace) -> int:
             f"{summary.samples} samples ({summary.duration_s:.3f} s of data) in {wall:.2f} s ({rt:.1f}x real time); "
             f"{summary.events} change(s); final condition {summary.final_condition}"
             + (f"; wrote {args.out} ({summary.output_rows} rows)" if args.out else "")
+            + (
+                "; masked samples: "
+                + ", ".join(f"{k} {v}" for k, v in summary.missing.items() if k != "predict_only")
+                + f", prediction-only steps {summary.missing.get('predict_only', 0)}"
+                if summary.missing
+                else ""
+            )
             + "\n"
         )
     return 0

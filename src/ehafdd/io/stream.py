@@ -28,7 +28,7 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -132,6 +132,10 @@ class ConditionMonitor:
         IMM (True) or the non-interacting bank.
     fast : bool
         numba kernels (default) or the NumPy reference.
+    missing : {'error', 'predict'}
+        NaN position / dP: rejected, or masked per channel (derived channels over their
+        difference stencil, :mod:`ehafdd.measurements`; all channels missing = a
+        prediction-only step).  Counts in :meth:`missing_counts`.
     """
 
     def __init__(
@@ -145,8 +149,9 @@ class ConditionMonitor:
         hold: int = 0,
         interacting: bool = True,
         fast: bool = True,
+        missing: str = "error",
     ):
-        from ..imm import BankSpec, IMMRunner
+        from ..imm import MISSING, BankSpec, IMMRunner
         from ..measurements import DEFAULT_CUTOFF_HZ, CausalMeasurements
         from ..params import default_params
 
@@ -156,10 +161,13 @@ class ConditionMonitor:
             raise EhafddError(f"--decimate must be >= 1, got {decimate}")
         if hold < 0:
             raise EhafddError(f"--hold must be >= 0, got {hold}")
+        if missing not in MISSING:
+            raise EhafddError(f"--missing must be one of {', '.join(MISSING)}, got {missing!r}")
+        self.missing = missing
         p = default_params() if params is None else params
         cut = DEFAULT_CUTOFF_HZ if cutoff_hz is None else float(cutoff_hz)
         self.spec = BankSpec(strategy, p, filtered)
-        self.runner = IMMRunner(self.spec, fast=fast, interacting=interacting, cutoff_hz=cut)
+        self.runner = IMMRunner(self.spec, fast=fast, interacting=interacting, cutoff_hz=cut, missing=missing)  # type: ignore[arg-type]
         self.measurements = CausalMeasurements(p.actuator.sample_time, filtered, cut)
         self.hysteresis = float(hysteresis)
         self.decimate = int(decimate)
@@ -168,6 +176,10 @@ class ConditionMonitor:
         self.n_samples = 0
         # [decided column (-1 before the first sample), candidate column, samples it has won]
         self._state = np.array([-1, -1, 0], dtype=np.int64)
+
+    def missing_counts(self) -> dict[str, int]:
+        """Masked samples per filter channel and prediction-only steps so far."""
+        return self.runner.missing_counts()
 
     @property
     def decision(self) -> int | None:
@@ -195,12 +207,13 @@ class ConditionMonitor:
         dp = chunk["delta_p_pa"].to_numpy(dtype=float)
         t = chunk["t"].to_numpy(dtype=float)
         bad = ~(np.isfinite(x) & np.isfinite(dp))
-        if bad.any():
+        if self.missing == "error" and bad.any():
             raise DataError(
-                f"{int(bad.sum())} missing measurement(s), first at stream sample {self.n_samples + int(np.argmax(bad))}:"
-                " per-channel masking of NaN is not yet available in the filters (ehafdd.imm); "
-                "run with --missing error to reject such logs"
+                f"{int(bad.sum())} missing measurement(s), first at stream sample {self.n_samples + int(np.argmax(bad))}"
+                "; use missing='predict' (--missing predict) to mask them"
             )
+        if np.isinf(x).any() or np.isinf(dp).any():
+            raise DataError(f"infinite measurement in the chunk starting at stream sample {self.n_samples}")
         meas = self.measurements.process(om, x, dp, t=t)
         mu, xhat = self.runner.process_measurements(meas.omega, meas.z(self.spec.kind))
         smooth = self.runner.smooth(mu)
@@ -341,6 +354,8 @@ class MonitorSummary:
         Rows written to the Parquet output (0 without one).
     stopped : str
         ``'end'`` (source exhausted) or ``'interrupt'``.
+    missing : dict
+        Masked samples per filter channel and ``predict_only`` steps (``--missing predict``).
     """
 
     samples: int
@@ -349,6 +364,7 @@ class MonitorSummary:
     final_condition: int | None
     output_rows: int
     stopped: str
+    missing: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready)."""
@@ -438,4 +454,5 @@ def run_monitor(
         final_condition=monitor.decision,
         output_rows=0 if writer is None else writer.rows,
         stopped=stopped,
+        missing=monitor.missing_counts() if monitor.missing == "predict" else {},
     )
