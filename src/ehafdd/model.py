@@ -47,6 +47,7 @@ very same code (one implementation per equation).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -245,6 +246,36 @@ def _act_args(act: ActuatorParams) -> tuple[float, ...]:
     return (act.pump_displacement, act.piston_area, act.mass, act.chamber_volume, act.bulk_modulus, act.sample_time)
 
 
+def _call_components(
+    fn: Callable[..., tuple],
+    x: ArrayLike,
+    omega: ArrayLike,
+    condition: Condition | ArrayLike,
+    actuator: ActuatorParams,
+    config: ModelConfig,
+) -> tuple:
+    """Validate the batch arguments once and call a ``*_components`` kernel on them."""
+    x = np.asarray(x, dtype=float)
+    if x.shape[-1] != 4:
+        raise ParameterError(f"state must have 4 components, got shape {x.shape}")
+    a1, a2, a3, Lt, QL0 = _split(_coeffs_of(condition))
+    return fn(
+        x[..., 0],
+        x[..., 1],
+        x[..., 2],
+        x[..., 3],
+        np.asarray(omega, dtype=float),
+        a1,
+        a2,
+        a3,
+        Lt,
+        QL0,
+        *_act_args(actuator),
+        config.code,
+        int(config.n_substeps),
+    )
+
+
 def transition(
     x: ArrayLike,
     omega: ArrayLike,
@@ -277,25 +308,7 @@ def transition(
     >>> transition([0.0, 0.01, 0.0, 0.0], 0.0, p.condition(1), p.actuator)[:2]
     array([1.e-06, 1.e-02])
     """
-    x = np.asarray(x, dtype=float)
-    if x.shape[-1] != 4:
-        raise ParameterError(f"state must have 4 components, got shape {x.shape}")
-    a1, a2, a3, Lt, QL0 = _split(_coeffs_of(condition))
-    out = step_components(
-        x[..., 0],
-        x[..., 1],
-        x[..., 2],
-        x[..., 3],
-        np.asarray(omega, dtype=float),
-        a1,
-        a2,
-        a3,
-        Lt,
-        QL0,
-        *_act_args(actuator),
-        config.code,
-        int(config.n_substeps),
-    )
+    out = _call_components(step_components, x, omega, condition, actuator, config)
     return np.stack(np.broadcast_arrays(*out), axis=-1)
 
 
@@ -311,25 +324,7 @@ def jacobian(
     The entries for ``scheme='euler'`` are those printed in Section 6 with phi33
     corrected (errata A11).
     """
-    x = np.asarray(x, dtype=float)
-    if x.shape[-1] != 4:
-        raise ParameterError(f"state must have 4 components, got shape {x.shape}")
-    a1, a2, a3, Lt, QL0 = _split(_coeffs_of(condition))
-    comps = jacobian_components(
-        x[..., 0],
-        x[..., 1],
-        x[..., 2],
-        x[..., 3],
-        np.asarray(omega, dtype=float),
-        a1,
-        a2,
-        a3,
-        Lt,
-        QL0,
-        *_act_args(actuator),
-        config.code,
-        int(config.n_substeps),
-    )
+    comps = _call_components(jacobian_components, x, omega, condition, actuator, config)
     comps = np.broadcast_arrays(*comps)
     J = np.zeros(comps[0].shape + (4, 4))
     for k, (i, j) in enumerate([(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2), (2, 0), (2, 1), (2, 2)]):
