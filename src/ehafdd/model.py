@@ -242,7 +242,7 @@ def _coeffs_of(condition: Condition | ArrayLike) -> NDArray:
     return np.asarray(condition, dtype=float)
 
 
-def _act_args(act: ActuatorParams) -> tuple[float, ...]:
+def _act_args(act: ActuatorParams) -> tuple[float, float, float, float, float, float]:
     return (act.pump_displacement, act.piston_area, act.mass, act.chamber_volume, act.bulk_modulus, act.sample_time)
 
 

@@ -295,7 +295,7 @@ def markdown_dynamic_tables(rig: RigParams | None = None, params: EHAParams | No
     ]
     for r in validation_rmse(rig, params, seeds=(0, 1, 2)):
         lines.append(
-            f"| {r['condition']} {names[r['condition'] - 1]} | {r['rmse_m_s'] * 1e3:.2f} | "
+            f"| {r['condition']} {names[int(r['condition']) - 1]} | {r['rmse_m_s'] * 1e3:.2f} | "
             f"{r['rmse_steady_m_s'] * 1e3:.2f} | {r['table_5_13_m_s'] * 1e3:.2f} | {r['ratio']:.1f} |"
         )
     lines += [
