@@ -750,42 +750,33 @@ def _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting):
         X0[1, j] = s1
         X0[2, j] = s2
         X0[3, j] = s3
+        # Only the x1..x3 block of P0 is mixed: the prediction F P0 F^T never reads row / column 4
+        # (column 4 of F, eq. 6-4, is zero: x4 enters f only through sign(x4), eq. 6-5), so the
+        # entries 03, 13, 23, 33 of P0 are left unset (exactly what the reference's products
+        # with the zero column give).  Saves 40 % of the mixing flops.
         q00 = 0.0
         q01 = 0.0
         q02 = 0.0
-        q03 = 0.0
         q11 = 0.0
         q12 = 0.0
-        q13 = 0.0
         q22 = 0.0
-        q23 = 0.0
-        q33 = 0.0
         for i in range(n):
             w = Wm[i, j]
             d0 = Xs[0, i] - s0
             d1 = Xs[1, i] - s1
             d2 = Xs[2, i] - s2
-            d3 = Xs[3, i] - s3
             q00 += w * (Ps[0, i] + d0 * d0)
             q01 += w * (Ps[1, i] + d0 * d1)
             q02 += w * (Ps[2, i] + d0 * d2)
-            q03 += w * (Ps[3, i] + d0 * d3)
             q11 += w * (Ps[4, i] + d1 * d1)
             q12 += w * (Ps[5, i] + d1 * d2)
-            q13 += w * (Ps[6, i] + d1 * d3)
             q22 += w * (Ps[7, i] + d2 * d2)
-            q23 += w * (Ps[8, i] + d2 * d3)
-            q33 += w * (Ps[9, i] + d3 * d3)
         P0[0, j] = q00
         P0[1, j] = q01
         P0[2, j] = q02
-        P0[3, j] = q03
         P0[4, j] = q11
         P0[5, j] = q12
-        P0[6, j] = q13
         P0[7, j] = q22
-        P0[8, j] = q23
-        P0[9, j] = q33
     for j in range(n):  # a mode with zero prior probability keeps its own estimate
         if not cbar[j] > 0.0:
             for a in range(4):
@@ -847,28 +838,22 @@ def _predict_soa(n, u, C, act, scheme_code, Q, X0, P0, XP, PP):
         p00 = P0[0, j]
         p01 = P0[1, j]
         p02 = P0[2, j]
-        p03 = P0[3, j]
         p11 = P0[4, j]
         p12 = P0[5, j]
-        p13 = P0[6, j]
         p22 = P0[7, j]
-        p23 = P0[8, j]
-        # G = F P0 (column 4 of F is zero); row r of G, columns 0..3
+        # G = F P0 (column 4 of F is zero, so only the x1..x3 block of P0 is read; _mix_soa
+        # mixes only that block); row r of G, columns 0..2 (column 3 only feeds F's zero column)
         g00 = F00 * p00 + F01 * p01 + F02 * p02
         g01 = F00 * p01 + F01 * p11 + F02 * p12
         g02 = F00 * p02 + F01 * p12 + F02 * p22
-        g03 = F00 * p03 + F01 * p13 + F02 * p23
         g10 = F10 * p00 + F11 * p01 + F12 * p02
         g11 = F10 * p01 + F11 * p11 + F12 * p12
         g12 = F10 * p02 + F11 * p12 + F12 * p22
-        g13 = F10 * p03 + F11 * p13 + F12 * p23
         g20 = F20 * p00 + F21 * p01 + F22 * p02
         g21 = F20 * p01 + F21 * p11 + F22 * p12
         g22 = F20 * p02 + F21 * p12 + F22 * p22
-        g23 = F20 * p03 + F21 * p13 + F22 * p23
         g31 = F31 * p11 + F32 * p12
         g32 = F31 * p12 + F32 * p22
-        g30 = F31 * p01 + F32 * p02
         PP[0, j] = g00 * F00 + g01 * F01 + g02 * F02 + q00
         PP[1, j] = g00 * F10 + g01 * F11 + g02 * F12 + q01
         PP[2, j] = g00 * F20 + g01 * F21 + g02 * F22 + q02
@@ -879,7 +864,6 @@ def _predict_soa(n, u, C, act, scheme_code, Q, X0, P0, XP, PP):
         PP[7, j] = g20 * F20 + g21 * F21 + g22 * F22 + q22
         PP[8, j] = g21 * F31 + g22 * F32 + q23
         PP[9, j] = g31 * F31 + g32 * F32 + q33
-        _ = g03 + g13 + g23 + g30  # (column 4 of G only feeds the zero column of F)
 
 
 @nb.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -955,7 +939,7 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
     Wm = np.empty((n, n))
     ll = np.empty(n)
     X0 = np.empty((4, n))
-    P0 = np.empty((10, n))
+    P0 = np.zeros((10, n))  # entries 03, 13, 23, 33 are never mixed nor read (_mix_soa)
     XP = np.empty((4, n))
     PP = np.empty((10, n))
     nbad = np.zeros(n, dtype=np.int64)
@@ -1092,7 +1076,7 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
     Wm = np.empty((n, n))
     ll = np.empty(n)
     X0 = np.empty((4, n))
-    P0 = np.empty((10, n))
+    P0 = np.zeros((10, n))  # entries 03, 13, 23, 33 are never mixed nor read (_mix_soa)
     XP = np.empty((4, n))
     PP = np.empty((10, n))
     nbad = np.zeros(n, dtype=np.int64)
