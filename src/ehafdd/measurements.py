@@ -153,9 +153,9 @@ def check_run(run: pd.DataFrame, sample_time: float | None = None, missing: str 
     mask_nan = missing == "predict"
     if not isinstance(run, pd.DataFrame):
         raise DataError(f"run must be a pandas DataFrame, got {type(run).__name__}")
-    missing = [c for c in REQUIRED_COLUMNS if c not in run.columns]
-    if missing:
-        raise DataError(f"run is missing column(s) {', '.join(missing)} (need {', '.join(REQUIRED_COLUMNS)})")
+    absent = [c for c in REQUIRED_COLUMNS if c not in run.columns]
+    if absent:
+        raise DataError(f"run is missing column(s) {', '.join(absent)} (need {', '.join(REQUIRED_COLUMNS)})")
     out = []
     for c in REQUIRED_COLUMNS:
         try:
