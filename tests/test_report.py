@@ -167,3 +167,25 @@ def test_report_renders_in_headless_chromium(
         check=False,
     )
     assert shot.exists() and shot.stat().st_size > 10_000
+
+
+def test_meta_values_are_readable() -> None:
+    assert report._meta_value(["test1", "test2"]) == "test1, test2"
+    assert report._meta_value(98.27255689499998) == "98.27"
+    assert report._meta_value(True) == "true"
+    assert report._meta_value("rig") == "rig"
+    assert report._meta_value(3) == "3"
+
+
+def test_diagonal_mean_row_shows_the_seed_spread() -> None:
+    # two seeds whose mean correct-mode probabilities are 0.5 and 0.7: mean 60.0 %, sample std 14.1 points
+    entry = {
+        "confusion": np.eye(9).tolist(),
+        "confusion_std": np.zeros((9, 9)).tolist(),
+        "mean_correct_probability": 0.6,
+        "mean_correct_probability_std": float(np.std([0.5, 0.7], ddof=1)),
+        "thesis": {"table": "Table 6-6", "confusion": np.eye(9).tolist(), "mean_correct_probability": 0.593},
+    }
+    html = report._diagonal_html({"test1": {"unfiltered": {"imm-ekf": entry}}}, "test1", "unfiltered")
+    assert "<b>60.0</b> <small>± 14.1</small>" in html
+    assert "+0.7" in html  # difference of the mean row: 60.0 - 59.3

@@ -568,9 +568,11 @@ def _plot_test3(trace: Trace, entry: dict[str, Any]) -> bytes:
     seg = _arr(entry["mode_probability_mean_by_segment"])
     volts = [f"{_f(v):g}" for v in entry.get("leak_volts", range(seg.shape[0]))]
     x = np.arange(seg.shape[0])
-    w = 0.27
+    w = 0.21
     for i, name in enumerate(CONDITION_SHORT[:3]):
-        ax2.bar(x + (i - 1) * w, 100 * seg[:, i], width=w, label=name)
+        ax2.bar(x + (i - 1.5) * w, 100 * seg[:, i], width=w, label=name)
+    # the six friction modes together, so that every level's bars add up to 100 %
+    ax2.bar(x + 1.5 * w, 100 * seg[:, 3:].sum(axis=1), width=w, color="0.5", label="friction modes")
     ax2.set_xticks(x, volts, fontsize=7)
     ax2.set_xlabel("leakage valve command (V)")
     ax2.set_ylabel("mean probability (%)")
@@ -639,6 +641,7 @@ th,td{border:1px solid #ccc;padding:3px 6px;text-align:right} th{background:#f2f
 td.l,th.l{text-align:left} td.diag{background:#fff7d6;font-weight:600}
 .pos{color:#1a7f37} .neg{color:#b42318} small{color:#666}
 img{max-width:100%;border:1px solid #ddd;margin:.4em 0} .meta td{text-align:left}
+.diagonal td{white-space:nowrap}
 """
 
 
@@ -722,7 +725,9 @@ def _diagonal_html(summary: dict[str, Any], test: str, meas: str) -> str:
     for s in strats:
         th = _f(by[s].get("thesis", {}).get("mean_correct_probability"))
         o = _f(by[s].get("mean_correct_probability"))
-        r += [_td(_pct(th)), _td(_pct(o)), _td(_dpct(o - th), _cls(o - th))]
+        sd = _f(by[s].get("mean_correct_probability_std"))
+        ours = f"<b>{_pct(o)}</b>" + (f" <small>± {_pct(sd)}</small>" if math.isfinite(sd) and sd > 0 else "")
+        r += [_td(_pct(th)), _td(ours), _td(_dpct(o - th), _cls(o - th))]
     rows.append(r)
     return _table(header, rows, "diagonal")
 
@@ -926,6 +931,19 @@ def _test3_html(summary: dict[str, Any]) -> str:
     return "".join(parts)
 
 
+def _meta_value(v: Any) -> str:
+    """A run setting as text: lists comma-separated, floats to 4 significant digits."""
+    if isinstance(v, str):
+        return v
+    if isinstance(v, bool) or v is None:
+        return json.dumps(v)
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_meta_value(x) for x in v)
+    return json.dumps(jsonable(v)) if isinstance(v, dict) else str(v)
+
+
 def _img(name: str, data: bytes) -> str:
     b64 = base64.b64encode(data).decode("ascii")
     return f'<figure><img alt="{html.escape(name)}" src="data:image/png;base64,{b64}"><figcaption><small>{html.escape(name)}</small></figcaption></figure>'
@@ -944,7 +962,7 @@ def render_html(summary: dict[str, Any], plots: dict[str, list[tuple[str, bytes]
         "probabilities). Confusion matrices: rows = model, columns = true condition, mean mode probability.</p>",
     ]
     mrows = [
-        [_td(html.escape(str(k)), "l"), _td(html.escape(json.dumps(v) if not isinstance(v, str) else v), "l")]
+        [_td(html.escape(str(k)), "l"), _td(html.escape(_meta_value(v)), "l")]
         for k, v in meta.items()
         if k != "measurement_noise"
     ]
@@ -1000,6 +1018,11 @@ def render_html(summary: dict[str, Any], plots: dict[str, list[tuple[str, bytes]
                     f"{' (thesis ' + html.escape(tab) + ')' if tab else ''}</h3>"
                 )
                 parts.append(_matrix_html(e))
+        if plots.get(test):
+            parts.append(
+                f"<p><small>Plots below: seed {html.escape(_meta_value(meta.get('seed0', 0)))} only (the first "
+                "Monte Carlo run); the tables above are means over all seeds.</small></p>"
+            )
         for name, data in plots.get(test, []):
             parts.append(_img(name, data))
     parts.append("</body></html>")
