@@ -576,7 +576,8 @@ def _plot_test3(trace: Trace, entry: dict[str, Any]) -> bytes:
     ax2.set_xticks(x, volts, fontsize=7)
     ax2.set_xlabel("leakage valve command (V)")
     ax2.set_ylabel("mean probability (%)")
-    ax2.legend(fontsize=7, loc="upper right")
+    ax2.set_ylim(0, 118)  # headroom so that the legend covers no bar
+    ax2.legend(fontsize=7, ncol=4, loc="upper center")
     fig.suptitle(f"test3 {trace.measurement} {STRATEGY_LABELS[trace.strategy]}: growing leakage", fontsize=10)
     fig.tight_layout()
     return _png(fig)
