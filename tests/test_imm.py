@@ -65,6 +65,11 @@ def test_mode_probabilities_log_space():
     np.testing.assert_allclose(mu, direct, rtol=1e-10)
     mu = update_mode_probabilities(cbar, np.array([-1e6, -1e6 - 1.0, np.nan]))
     assert mu[2] == 0 and mu.sum() == pytest.approx(1.0) and mu[0] / mu[1] == pytest.approx(0.5 / 0.3 * np.e)
+    # large log-likelihoods: the probabilities still sum to 1 to rounding (exp(a - logsumexp(a))
+    # left 1 - 2.5e-12 here, found by test_invariants_on_random_models)
+    mu = update_mode_probabilities(cbar, np.array([-12345.6, -12346.1, -12350.0]))
+    assert abs(mu.sum() - 1.0) < 4e-16
+    assert mu[0] / mu[1] == pytest.approx(0.5 / 0.3 * np.exp(0.5), rel=1e-11)
 
 
 # --------------------------------------------------------------------------- filterpy oracle

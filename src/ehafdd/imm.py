@@ -36,7 +36,6 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import logsumexp
 
 from .errors import DataError, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
 from .filters import SVSF, EHAModeModel, ExtendedKalmanFilter, FilterState
@@ -142,7 +141,10 @@ def update_mode_probabilities(cbar: NDArray, log_likelihood: NDArray) -> NDArray
     mx = np.max(a)
     if not np.isfinite(mx):
         return cbar.copy()
-    return np.exp(a - logsumexp(a))
+    # normalise by the sum of exp(a - max a) (as the kernels do) rather than exp(a - logsumexp(a)):
+    # with |log-likelihoods| ~ 1e4 the latter leaves the sum 1 +- 1e-12 (absolute rounding of a - lse)
+    w = np.exp(a - mx)
+    return w / w.sum()
 
 
 def combine_estimates(xs: NDArray, Ps: NDArray, mu: NDArray) -> tuple[NDArray, NDArray]:
