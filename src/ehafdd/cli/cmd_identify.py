@@ -208,65 +208,51 @@ def _levels_of(runs: list[pd.DataFrame], params: EHAParams, kind: str, level: st
 # --------------------------------------------------------------------------- procedures
 
 
-def _leakage(args: argparse.Namespace, params: EHAParams) -> tuple[dict[str, Any], Any]:
-    from ..identify.experiments import leakage_scenarios, run_scenarios
+def _static_fit(args: argparse.Namespace, params: EHAParams, kind: str) -> tuple[dict[str, Any], Any]:
+    """Leakage (Section 5.2.1) or friction (5.2.2) fit per level from steady runs."""
+    from ..identify.experiments import friction_scenarios, leakage_scenarios, run_scenarios
     from ..identify.runs import steady_windows
-    from ..identify.static import fit_leakage
+    from ..identify.static import fit_friction, fit_leakage
 
+    levels = params.leakage if kind == "leakage" else params.friction
+    scenarios = leakage_scenarios if kind == "leakage" else friction_scenarios
+    fit = fit_leakage if kind == "leakage" else fit_friction
     if args.data:
-        groups = _levels_of(_read(args.data), params, "leakage", args.level)
+        groups = _levels_of(_read(args.data), params, kind, args.level)
     elif args.simulate:
         groups = {}
-        for name, lv in params.leakage.items():
-            scs = leakage_scenarios(params, lv.valve_volts) * args.trials
+        for name, lv in levels.items():
+            scs = scenarios(params, lv.valve_volts) * args.trials
             groups[name] = run_scenarios(scs, params, args.plant, seed=args.seed, progress=False)
     else:
         raise EhafddError("no data: give log files or --simulate")
-    fits = {}
+    fits: dict[str, Any] = {}
     for name, runs in groups.items():
         pts = pd.concat([steady_windows(r, settle_s=1.5, segment_s=args.segment_s) for r in runs], ignore_index=True)
-        fits[name] = fit_leakage(pts, params.actuator, level=name)
-    out = {
-        "procedure": "leakage",
-        "levels": {n: f.to_dict() for n, f in fits.items()},
-        "thesis_table_5_2": {
+        fits[name] = fit(pts, params.actuator, level=name)
+    out: dict[str, Any] = {"procedure": kind, "levels": {n: f.to_dict() for n, f in fits.items()}}
+    if kind == "leakage":
+        out["thesis_table_5_2"] = {
             n: {"coefficient_m3_per_s_pa": lv.coefficient, "offset_m3_per_s": lv.offset}
             for n, lv in params.leakage.items()
-        },
-    }
+        }
+    else:
+        out["thesis_table_5_3"] = {n: {"a1": f.a1, "a2": f.a2, "a3": f.a3} for n, f in params.friction.items()}
     if args.write:
-        _write_params(args.write, params, leakage=fits)
+        if kind == "leakage":
+            _write_params(args.write, params, leakage=fits)
+        else:
+            _write_params(args.write, params, friction=fits)
         out["written"] = args.write
     return out, fits
+
+
+def _leakage(args: argparse.Namespace, params: EHAParams) -> tuple[dict[str, Any], Any]:
+    return _static_fit(args, params, "leakage")
 
 
 def _friction(args: argparse.Namespace, params: EHAParams) -> tuple[dict[str, Any], Any]:
-    from ..identify.experiments import friction_scenarios, run_scenarios
-    from ..identify.runs import steady_windows
-    from ..identify.static import fit_friction
-
-    if args.data:
-        groups = _levels_of(_read(args.data), params, "friction", args.level)
-    elif args.simulate:
-        groups = {}
-        for name, fr in params.friction.items():
-            scs = friction_scenarios(params, fr.valve_volts) * args.trials
-            groups[name] = run_scenarios(scs, params, args.plant, seed=args.seed, progress=False)
-    else:
-        raise EhafddError("no data: give log files or --simulate")
-    fits = {}
-    for name, runs in groups.items():
-        pts = pd.concat([steady_windows(r, settle_s=1.5, segment_s=args.segment_s) for r in runs], ignore_index=True)
-        fits[name] = fit_friction(pts, params.actuator, level=name)
-    out = {
-        "procedure": "friction",
-        "levels": {n: f.to_dict() for n, f in fits.items()},
-        "thesis_table_5_3": {n: {"a1": f.a1, "a2": f.a2, "a3": f.a3} for n, f in params.friction.items()},
-    }
-    if args.write:
-        _write_params(args.write, params, friction=fits)
-        out["written"] = args.write
-    return out, fits
+    return _static_fit(args, params, "friction")
 
 
 def run(args: argparse.Namespace) -> int:
