@@ -189,3 +189,20 @@ def test_diagonal_mean_row_shows_the_seed_spread() -> None:
     html = report._diagonal_html({"test1": {"unfiltered": {"imm-ekf": entry}}}, "test1", "unfiltered")
     assert "<b>60.0</b> <small>± 14.1</small>" in html
     assert "+0.7" in html  # difference of the mean row: 60.0 - 59.3
+
+
+def test_test3_table_rates_have_one_decimal() -> None:
+    seg = np.full((2, 9), 1 / 9)
+    entry = {
+        "mode_probability_mean_by_segment": seg.tolist(),
+        "leak_volts": [10.0, 2.0],
+        "decision_switches_per_s_by_segment": [3.1666666, 2130.0],
+        "raw_decision_switches_per_s_by_segment": [None, 68.84],
+        "peak_leak_volts": {"Normal": 10.0},
+        "thesis": {"peak_leak_volts": {"Normal": 10.0}},
+    }
+    html = report._test3_html({"test3": {"filtered": {"imm-svsf-vbl": entry}}})
+    assert "<td>3.2</td>" in html and "<td>2130.0</td>" in html and "<td>68.8</td>" in html
+    assert "<td>—</td>" in html  # missing value
+    assert "argmax switches per s (raw probabilities)" in html
+    assert f"<td>{100 * 6 / 9:.1f}</td>" in html  # the six friction modes summed: 66.7 %

@@ -880,6 +880,12 @@ def _steps_html(summary: dict[str, Any]) -> str:
     )
 
 
+def _rate(x: Any) -> str:
+    """A rate per second with one decimal ("—" when missing)."""
+    v = _f(x)
+    return f"{v:.1f}" if math.isfinite(v) else "—"
+
+
 def _test3_html(summary: dict[str, Any]) -> str:
     parts = []
     for meas, by in summary.get("test3", {}).items():
@@ -896,8 +902,8 @@ def _test3_html(summary: dict[str, Any]) -> str:
                     _td(f"{_f(volts[i]):g}", "l"),
                     *(_td(_pct(a[i, j])) for j in range(3)),
                     _td(_pct(np.nansum(a[i, 3:]))),
-                    _td(_sci(sw[i])),
-                    _td(_sci(swr[i])),
+                    _td(_rate(sw[i])),
+                    _td(_rate(swr[i])),
                 ]
                 for i in range(a.shape[0])
             ]
@@ -908,8 +914,8 @@ def _test3_html(summary: dict[str, Any]) -> str:
                 "MinL (%)",
                 "MajL (%)",
                 "friction modes (%)",
-                "decision switches per s (smoothed)",
-                "(raw)",
+                "argmax switches per s (200-sample MA)",
+                "argmax switches per s (raw probabilities)",
             ]
             parts.append(_table(head, rows))
             pk = e.get("peak_leak_volts", {})
@@ -926,7 +932,8 @@ def _test3_html(summary: dict[str, Any]) -> str:
             if prow:
                 parts.append(
                     "<p>Leakage level at which each leakage mode's mean probability peaks (the thesis states "
-                    "the peaks sit at the modelled levels, Figures 6-45, 6-47, 6-49).</p>"
+                    "the peaks sit at the modelled levels, Figures 6-45, 6-47, 6-49; neighbouring levels are 0.05 V "
+                    "apart).</p>"
                 )
                 parts.append(_table(["mode", "thesis peak (V)", "ours (V)", "agrees"], prow))
     return "".join(parts)
