@@ -932,7 +932,7 @@ def _test3_html(summary: dict[str, Any]) -> str:
             if prow:
                 parts.append(
                     "<p>Leakage level at which each leakage mode's mean probability peaks (the thesis states "
-                    "the peaks sit at the modelled levels, Figures 6-45, 6-47, 6-49; neighbouring levels are 0.05 V "
+                    "the peaks sit at the modelled levels, Figures 6-45, 6-47, 6-49; levels below 2.2 V are 0.05 V "
                     "apart).</p>"
                 )
                 parts.append(_table(["mode", "thesis peak (V)", "ours (V)", "agrees"], prow))
