@@ -18,6 +18,7 @@ is inverted explicitly except S^-1 (from its factor) for the gain.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,7 +75,9 @@ def kalman_update(x_pred: NDArray, P_pred: NDArray, z: NDArray, H: NDArray, R: N
     return state, StepInfo(x_pred, P_pred, e, S, K, ll, maha)
 
 
-class _KalmanBase:
+class _KalmanBase(ABC):
+    """Shared update/step of the Kalman-type mode filters; subclasses define the prediction."""
+
     H: NDArray
     Q: NDArray
     R: NDArray
@@ -88,8 +91,9 @@ class _KalmanBase:
         """Filter state x_{0|0}, P_{0|0}."""
         return FilterState(np.array(x0, dtype=float), np.array(P0, dtype=float), np.zeros(self.measurement_dim))
 
-    def predict(self, state: FilterState, u: float) -> tuple[NDArray, NDArray]:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def predict(self, state: FilterState, u: float) -> tuple[NDArray, NDArray]:
+        """A priori step: (x_{k|k-1}, P_{k|k-1})."""
 
     def update(self, state: FilterState, x_pred: NDArray, P_pred: NDArray, z: ArrayLike):
         """A posteriori step (eqs. 3-5..3-9, Joseph form)."""
