@@ -54,6 +54,7 @@ __all__ = [
     "combine_estimates",
     "IMMState",
     "imm_step",
+    "imm_step_full",
     "BankSpec",
     "build_bank",
     "IMMRunner",
@@ -179,6 +180,17 @@ def imm_step(
 ) -> tuple[IMMState, NDArray, NDArray]:
     """One IMM cycle (eqs. 3-1..3-27 with the errata), NumPy reference.
 
+    Same as :func:`imm_step_full` without the covariance and NIS outputs.
+    """
+    new, x, ll, _, _ = imm_step_full(bank, Pi, state, u, z, interacting)
+    return new, x, ll
+
+
+def imm_step_full(
+    bank: Sequence[Any], Pi: NDArray, state: IMMState, u: float, z: NDArray, interacting: bool = True
+) -> tuple[IMMState, NDArray, NDArray, NDArray, NDArray]:
+    """One IMM cycle (eqs. 3-1..3-27 with the errata) with consistency outputs, NumPy reference.
+
     Parameters
     ----------
     bank : sequence of mode filters
@@ -193,8 +205,11 @@ def imm_step(
 
     Returns
     -------
-    new_state, x, log_likelihoods
-        Combined estimate x (4,) and the per-mode log-likelihoods (n,).
+    new_state, x, log_likelihoods, P, nis
+        Combined estimate x (4,), the per-mode log-likelihoods (n,), the combined
+        covariance P (4, 4) of eq. (2-51)/(3-27) (spread of the means included) and the
+        normalised innovation squared :math:`E_j^T S_j^{-1} E_j` of each mode-matched
+        filter (n,) (the a priori innovation of eq. 3-5; masked channels add 0).
     """
     xs = np.stack([s.x for s in state.filters])
     Ps = np.stack([s.P for s in state.filters])
@@ -205,14 +220,16 @@ def imm_step(
         x0, P0 = xs, Ps
     new_states = []
     ll = np.empty(len(bank))
+    nis = np.empty(len(bank))
     for j, filt in enumerate(bank):
         s0 = FilterState(x0[j], P0[j], state.filters[j].e_post)
         post, info = filt.step(s0, state.u_prev, z)
         new_states.append(post)
         ll[j] = info.log_likelihood
+        nis[j] = info.nis
     mu = update_mode_probabilities(cbar, ll)
-    x = mu @ np.stack([s.x for s in new_states])
-    return IMMState(tuple(new_states), mu, float(u)), x, ll
+    x, P = combine_estimates(np.stack([s.x for s in new_states]), np.stack([s.P for s in new_states]), mu)
+    return IMMState(tuple(new_states), mu, float(u)), x, ll, P, nis
 
 
 # --------------------------------------------------------------------------- banks
@@ -372,6 +389,10 @@ class IMMRunner:
         (per-channel masking, :func:`ehafdd.filters.base.mask_missing`; every channel
         missing = a prediction-only step).  Counted in :attr:`n_missing` (per channel)
         and :attr:`n_predict_only`.
+    consistency : bool
+        Also return the combined covariance and the per-mode NIS from :meth:`process`
+        (``DiagnosisResult.covariance`` / ``.nis``); see :meth:`process_measurements_full`.
+        Off by default (the kernels then skip that work).
 
     Examples
     --------
@@ -388,7 +409,9 @@ class IMMRunner:
         cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         smoothing_window: int = SMOOTHING_WINDOW,
         missing: Literal["error", "predict"] = "error",
+        consistency: bool = False,
     ):
+        self.consistency = bool(consistency)
         if missing not in MISSING:
             raise ParameterError(f"missing must be one of {', '.join(MISSING)}, got {missing!r}")
         self.missing = missing
@@ -409,6 +432,8 @@ class IMMRunner:
         self.om_prev: NDArray | None = None
         self.stats = np.zeros(3, dtype=np.int64)
         self._history = np.zeros((0, n))
+        self._empty_nis = np.empty((0, n))
+        self._empty_cov = np.empty((0, 4, 4))
         self._bank = build_bank(spec) if not self.fast else None
         self._Pi = spec.transition_matrix
         self._R = np.ascontiguousarray(spec.R)
@@ -436,6 +461,30 @@ class IMMRunner:
         x : ndarray, shape (T, 4)
             Combined state estimates (eq. 3-27).
         """
+        mu, x, _, _ = self._process(omega, z, False)
+        return mu, x
+
+    def process_measurements_full(self, omega: ArrayLike, z: ArrayLike) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        r"""As :meth:`process_measurements`, also returning the consistency quantities.
+
+        Returns
+        -------
+        mu : ndarray, shape (T, n)
+        x : ndarray, shape (T, 4)
+        P : ndarray, shape (T, 4, 4)
+            Combined a posteriori covariance :math:`P_{k|k}` of eq. (2-51)/(3-27):
+            :math:`\sum_j \mu_j\{P_j + (\hat x_j - \hat x)(\hat x_j - \hat x)^T\}`.
+        nis : ndarray, shape (T, n)
+            Normalised innovation squared :math:`E_j^T S_j^{-1} E_j` of each mode-matched
+            filter, with the a priori innovation E_j (eq. 3-5) and
+            :math:`S_j = H P_{j,k|k-1} H^T + R` of the likelihood (eq. 2-49 corrected).
+            For the filter of the true mode it is chi-square with m dof (2 for the EKF,
+            4 for the SVSF) when that filter is consistent; a missing channel adds 0
+            (one dof fewer).
+        """
+        return self._process(omega, z, True)
+
+    def _process(self, omega: ArrayLike, z: ArrayLike, want: bool) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         om = np.ascontiguousarray(np.asarray(omega, dtype=float))
         zz = np.ascontiguousarray(np.asarray(z, dtype=float))
         T = om.shape[0]
@@ -451,29 +500,33 @@ class IMMRunner:
             )
         mu_out = np.empty((T, self.n_modes))
         x_out = np.empty((T, 4))
+        nis_out = np.empty((T, self.n_modes)) if want else self._empty_nis
+        P_out = np.empty((T, 4, 4)) if want else self._empty_cov
         if T == 0:
-            return mu_out, x_out
+            return mu_out, x_out, np.empty((0, 4, 4)), np.empty((0, self.n_modes))
         if self.om_prev is None:
             self.om_prev = np.array([om[0]])
         before = self.stats.copy()
         if self.fast:
-            self._run_fast(om, zz, mu_out, x_out)
+            self._run_fast(om, zz, mu_out, x_out, nis_out, P_out)
         else:
-            self._run_reference(om, zz, mu_out, x_out)
+            self._run_reference(om, zz, mu_out, x_out, nis_out, P_out)
         self.n_samples += T
         if nan.any():
             self.n_missing += nan.sum(axis=0)
             self.n_predict_only += int(nan.all(axis=1).sum())
         self._warn(before)
-        return mu_out, x_out
+        return mu_out, x_out, P_out, nis_out
 
-    def _run_fast(self, om: NDArray, zz: NDArray, mu_out: NDArray, x_out: NDArray) -> None:
+    def _run_fast(
+        self, om: NDArray, zz: NDArray, mu_out: NDArray, x_out: NDArray, nis_out: NDArray, P_out: NDArray
+    ) -> None:
         from .filters import _fast
 
         sp = self.spec
         args = (zz, om, self._coeffs, self._act, sp.model_config.code, int(sp.model_config.n_substeps),
                 self._Q, self._R, self._Pi, int(self.interacting))  # fmt: skip
-        state = (self.X, self.P, self.E, self.mu, self.om_prev, self.stats, mu_out, x_out)
+        state = (self.X, self.P, self.E, self.mu, self.om_prev, self.stats, mu_out, x_out, nis_out, P_out)
         if sp.kind == "ekf":
             _fast.run_imm_ekf(*args, *state)
         else:
@@ -487,7 +540,9 @@ class IMMRunner:
                 *state,
             )
 
-    def _run_reference(self, om: NDArray, zz: NDArray, mu_out: NDArray, x_out: NDArray) -> None:
+    def _run_reference(
+        self, om: NDArray, zz: NDArray, mu_out: NDArray, x_out: NDArray, nis_out: NDArray, P_out: NDArray
+    ) -> None:
         assert self._bank is not None and self.om_prev is not None
         m = self.m
         st = IMMState(
@@ -498,9 +553,12 @@ class IMMRunner:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             for k in range(om.shape[0]):
-                st, x, _ = imm_step(self._bank, self._Pi, st, om[k], zz[k], self.interacting)
+                st, x, _, P, nis = imm_step_full(self._bank, self._Pi, st, om[k], zz[k], self.interacting)
                 mu_out[k] = st.mu
                 x_out[k] = x
+                if nis_out.shape[0]:
+                    nis_out[k] = nis
+                    P_out[k] = P
                 if not np.isfinite(st.mu).all():
                     self.stats[2] += 1
         for w in caught:
@@ -573,7 +631,7 @@ class IMMRunner:
         return self._result(meas)
 
     def _result(self, meas: Measurements) -> DiagnosisResult:
-        mu, x = self.process_measurements(meas.omega, meas.z(self.spec.kind))
+        mu, x, P, nis = self._process(meas.omega, meas.z(self.spec.kind), self.consistency)
         return DiagnosisResult(
             t=meas.t,
             mode_probabilities=mu,
@@ -584,6 +642,8 @@ class IMMRunner:
             interacting=self.interacting,
             mode_numbers=self.spec.mode_numbers,
             mode_names=tuple(self.spec.params.condition(i).short for i in self.spec.mode_numbers),
+            covariance=P if self.consistency else None,
+            nis=nis if self.consistency else None,
         )
 
 
@@ -614,6 +674,13 @@ class DiagnosisResult:
     missing : dict, optional
         With ``missing='predict'``: masked samples per filter channel
         (``{'position_m': ..., 'delta_p_pa': ..., 'predict_only': ...}``).
+    covariance : ndarray, shape (T, 4, 4), optional
+        Combined covariance :math:`P_{k|k}` (eq. 2-51/3-27 incl. the spread of the mode
+        means); only with ``consistency=True``.
+    nis : ndarray, shape (T, n), optional
+        Normalised innovation squared of each mode-matched filter (a priori innovation,
+        S of the likelihood; chi-square with m dof when consistent); only with
+        ``consistency=True``.
     """
 
     t: NDArray[np.float64]
@@ -627,6 +694,8 @@ class DiagnosisResult:
     mode_names: tuple[str, ...]
     condition: NDArray[np.int64] | None = None
     missing: dict[str, int] | None = None
+    covariance: NDArray[np.float64] | None = None
+    nis: NDArray[np.float64] | None = None
 
     @property
     def n_samples(self) -> int:
@@ -741,6 +810,7 @@ def diagnose(
     chunk_size: int = 200_000,
     progress: bool = False,
     missing: Literal["error", "predict"] = "error",
+    consistency: bool = False,
 ) -> DiagnosisResult:
     """Run one FDD strategy on a run table.
 
@@ -770,6 +840,9 @@ def diagnose(
         NaN in ``position_m`` / ``delta_p_pa``: rejected, or masked per channel
         (:mod:`ehafdd.measurements` for the derived channels, :class:`IMMRunner`).
         The counts are in ``DiagnosisResult.missing``.
+    consistency : bool
+        Also return the combined covariance (T, 4, 4) and the per-mode NIS (T, n)
+        (``DiagnosisResult.covariance`` / ``.nis``, :meth:`IMMRunner.process_measurements_full`).
 
     Returns
     -------
@@ -793,15 +866,17 @@ def diagnose(
         )
     z = meas.z(spec.kind)
     T = z.shape[0]
-    mus, xs = [], []
+    mus, xs, niss, Ps = [], [], [], []
     from tqdm import tqdm
 
     with tqdm(total=T, disable=not progress, unit="sample", desc=strategy, leave=False) as bar:
         for a in range(0, T, max(int(chunk_size), 1)):
             b = min(T, a + int(chunk_size))
-            mu, x = runner.process_measurements(meas.omega[a:b], z[a:b])
+            mu, x, P, nis = runner._process(meas.omega[a:b], z[a:b], consistency)
             mus.append(mu)
             xs.append(x)
+            niss.append(nis)
+            Ps.append(P)
             bar.update(b - a)
     mu = np.concatenate(mus)
     res = DiagnosisResult(
@@ -815,6 +890,8 @@ def diagnose(
         mode_numbers=spec.mode_numbers,
         mode_names=tuple(p.condition(i).short for i in spec.mode_numbers),
         missing=runner.missing_counts(),
+        covariance=np.concatenate(Ps) if consistency else None,
+        nis=np.concatenate(niss) if consistency else None,
     )
     if "condition" in run_df.columns:
         cond = pd.to_numeric(run_df["condition"], errors="coerce").to_numpy(dtype=float)

@@ -68,3 +68,39 @@ def test_chunks_equal_one_batch(params, short_run):
     many2 = IMMRunner(spec)
     s2 = np.concatenate([many2.smooth(mu1[a : a + 150]) for a in range(0, len(mu1), 150)])
     np.testing.assert_allclose(s1, s2, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(("strategy", "interacting", "options"), CASES)
+def test_consistency_outputs_fast_equal_reference(params, short_run, strategy, interacting, options):
+    """Combined covariance and per-mode NIS: kernels against the NumPy reference (1e-9)."""
+    run, _ = short_run
+    meas = measurements_from_run(run.iloc[: N + 200])
+    spec = BankSpec(strategy, params, **options)
+    z = meas.z(spec.kind)[:N]
+    om = meas.omega[:N]
+    ref = IMMRunner(spec, fast=False, interacting=interacting)
+    fast = IMMRunner(spec, fast=True, interacting=interacting)
+    plain = IMMRunner(spec, fast=True, interacting=interacting)
+    mu_r, x_r, P_r, nis_r = ref.process_measurements_full(om, z)
+    mu_f, x_f, P_f, nis_f = fast.process_measurements_full(om, z)
+    mu_p, x_p = plain.process_measurements(om, z)
+    # the optional outputs do not change the estimates
+    assert np.array_equal(mu_f, mu_p) and np.array_equal(x_f, x_p)
+    assert P_f.shape == (N, 4, 4) and nis_f.shape == (N, spec.coefficients.shape[0])
+    tol = 1e-8 if options.get("saturation") == "all" else 1e-9
+    # Entries in correlation units (P_ab / sqrt(P_aa P_bb)).  At the first sample (P0 = 10 I,
+    # acceleration-pressure cross term of the VBL update with cancellation) the measured
+    # difference is 1.8e-9; afterwards below 1e-9.
+    d = np.sqrt(np.einsum("tii->ti", P_r))
+    cf, cr = P_f / (d[:, :, None] * d[:, None, :]), P_r / (d[:, :, None] * d[:, None, :])
+    np.testing.assert_allclose(cf[0], cr[0], atol=max(tol, 2e-9))
+    np.testing.assert_allclose(cf[1:], cr[1:], atol=tol)
+    # NIS is quadratic in the innovation: a relative difference tol of E gives 2 tol
+    np.testing.assert_allclose(nis_f, nis_r, rtol=2 * tol, atol=tol)
+    # last sample: eq. (2-51)/(3-27) written out from the carried mode states
+    x = fast.mu @ fast.X
+    dx = fast.X - x
+    P = np.einsum("j,jab->ab", fast.mu, fast.P + dx[:, :, None] * dx[:, None, :])
+    np.testing.assert_allclose(P_f[-1], P, rtol=1e-12, atol=1e-12 * np.abs(P).max())
+    np.testing.assert_allclose(x_f[-1], x, rtol=1e-12)
+    assert np.all(nis_f >= 0) and np.all(np.linalg.eigvalsh(P_f) > -1e-9 * np.abs(P_f).max())

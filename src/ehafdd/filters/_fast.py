@@ -410,12 +410,39 @@ def _combine(k, n, mu, X, mu_out, x_out):
     x_out[k, 3] = s3
 
 
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _combine_cov_aos(k, n, mu, X, P, x_out, P_out):
+    """Combined covariance of sample k, eq. (2-51)/(3-27): sum_j mu_j {P_j + (x_j - x)(x_j - x)^T}."""
+    for a in range(4):
+        for b in range(a, 4):
+            s = 0.0
+            for j in range(n):
+                s += mu[j] * (P[j, a, b] + (X[j, a] - x_out[k, a]) * (X[j, b] - x_out[k, b]))
+            P_out[k, a, b] = s
+            P_out[k, b, a] = s
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _combine_cov_soa(k, n, mu, Xs, Ps, x_out, P_out):
+    """As :func:`_combine_cov_aos` on the structure-of-arrays state (upper triangle ``_IU``)."""
+    for q in range(10):
+        a = _IU[q][0]
+        b = _IU[q][1]
+        s = 0.0
+        for j in range(n):
+            s += mu[j] * (Ps[q, j] + (Xs[a, j] - x_out[k, a]) * (Xs[b, j] - x_out[k, b]))
+        P_out[k, a, b] = s
+        P_out[k, b, a] = s
+
+
 @nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _run_imm_ekf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
-                X, P, E, mu, om_prev, stats, mu_out, x_out):  # fmt: skip
+                X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """IMM (or independent bank) of EKFs, H = eq. (6-6), over a (T, 2) measurement array."""
     T = z.shape[0]
     n = coeffs.shape[0]
+    want_nis = nis_out.shape[0] > 0
+    want_cov = P_out.shape[0] > 0
     cbar = np.empty(n)
     ll = np.empty(n)
     W = np.empty(n)
@@ -462,6 +489,8 @@ def _run_imm_ekf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
             w1 = (e1 * d1 - c * y0) * il
             maha = y0 * y0 + w1 * w1
             ll[j] = -0.5 * (maha + math.log(S00 * S11 * piv) + c_log2pi)
+            if want_nis:
+                nis_out[k, j] = maha
             # S^-1 = D C^-1 D, C^-1 = [[1 + c^2/piv, -c/piv], [-c/piv, 1/piv]]
             ip = il * il
             Si00 = (1.0 + c * c * ip) * d0 * d0 * h0
@@ -488,12 +517,14 @@ def _run_imm_ekf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
             E[j, 1] = (z1 - X[j, 3]) * h1
         _probabilities(n, cbar, ll, mu, stats)
         _combine(k, n, mu, X, mu_out, x_out)
+        if want_cov:
+            _combine_cov_aos(k, n, mu, X, P, x_out, P_out)
         om_prev[0] = omega[k]
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, boundary, psi, gamma,
-                 saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out):  # fmt: skip
+                 saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """IMM (or independent bank) of SVSFs (H = I4, eq. 6-7) over a (T, 4) measurement array.
 
     Each sample is processed in phases over all modes (predict, factorise, update) so that the
@@ -501,6 +532,8 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
     """
     T = z.shape[0]
     n = coeffs.shape[0]
+    want_nis = nis_out.shape[0] > 0
+    want_cov = P_out.shape[0] > 0
     cbar = np.empty(n)
     ll = np.empty(n)
     W = np.empty(n)
@@ -557,6 +590,8 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
                 for a in range(4):
                     logdet -= math.log(DI[j, a])
             ll[j] = -0.5 * (maha + logdet + c_log2pi)
+            if want_nis:
+                nis_out[k, j] = maha
         for j in range(n):  # gains (eqs. 3-13 / 3-20, 3-21 corrected), update, Joseph covariance
             Pp = PP[j]
             Si = SI[j]
@@ -631,6 +666,8 @@ def _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting
                 E[j, a] = (zk[a] - X[j, a]) * hk[a]
         _probabilities(n, cbar, ll, mu, stats)
         _combine(k, n, mu, X, mu_out, x_out)
+        if want_cov:
+            _combine_cov_aos(k, n, mu, X, P, x_out, P_out)
         om_prev[0] = omega[k]
 
 
@@ -924,14 +961,16 @@ def _from_soa(Xs, Ps, X, P, n):
 
 @nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
-                X, P, E, mu, om_prev, stats, mu_out, x_out):  # fmt: skip
+                X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """IMM (or independent bank) of EKFs, H = eq. (6-6), over a (T, 2) measurement array."""
     if scheme == 2:
         _run_imm_ekf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
-                         X, P, E, mu, om_prev, stats, mu_out, x_out)  # fmt: skip
+                         X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
         return
     T = z.shape[0]
     n = coeffs.shape[0]
+    want_nis = nis_out.shape[0] > 0
+    want_cov = P_out.shape[0] > 0
     Xs, Ps = _to_soa(X, P, n)
     C = np.ascontiguousarray(coeffs.T)
     cbar = np.empty(n)
@@ -1039,9 +1078,14 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
             Ps[8, j] = a23 - a20 * k30 - a23 * k31 + t0 * k30 + t1 * k31
             Ps[9, j] = a33 - a30 * k30 - a33 * k31 + v0 * k30 + v1 * k31
             _ = a21 + a31 + a32  # lower part of AP is not needed for the upper triangle
+        if want_nis:
+            for j in range(n):
+                nis_out[k, j] = ll[j]
         for j in range(n):  # log det S (libm call, kept out of the vectorised loop)
             ll[j] = -0.5 * (ll[j] + math.log(dets[j]) + c_log2pi)
         _finish_step(k, n, cbar, ll, mu, Xs, mu_out, x_out, stats)
+        if want_cov:
+            _combine_cov_soa(k, n, mu, Xs, Ps, x_out, P_out)
         om_prev[0] = omega[k]
     _from_soa(Xs, Ps, X, P, n)
     if T > 0:
@@ -1057,14 +1101,16 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
 
 @nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, boundary, psi, gamma,
-                 saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out):  # fmt: skip
+                 saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """IMM (or independent bank) of SVSFs (H = I4, eq. 6-7) over a (T, 4) measurement array."""
     if scheme == 2:
         _run_imm_svsf_aos(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, boundary, psi, gamma,
-                          saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out)  # fmt: skip
+                          saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
         return
     T = z.shape[0]
     n = coeffs.shape[0]
+    want_nis = nis_out.shape[0] > 0
+    want_cov = P_out.shape[0] > 0
     Xs, Ps = _to_soa(X, P, n)
     Es = np.empty((4, n))
     for j in range(n):
@@ -1321,10 +1367,15 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
             Es[1, j] = (z1 - x1n) * h1
             Es[2, j] = (z2 - x2n) * h2
             Es[3, j] = (z3 - x3n) * h3
+        if want_nis:
+            for j in range(n):
+                nis_out[k, j] = ll[j]
         for j in range(n):  # log det S (libm call, kept out of the vectorised loop)
             det = PP[0, j]
             ll[j] = -0.5 * (ll[j] + math.log(det) + c_log2pi)
         _finish_step(k, n, cbar, ll, mu, Xs, mu_out, x_out, stats)
+        if want_cov:
+            _combine_cov_soa(k, n, mu, Xs, Ps, x_out, P_out)
         om_prev[0] = omega[k]
     _from_soa(Xs, Ps, X, P, n)
     for j in range(n):
