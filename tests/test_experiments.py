@@ -101,6 +101,45 @@ def test_aggregate_over_seeds_is_mean_and_std() -> None:
     assert set(agg["rmse"]) == set(mt.STATE_NAMES)
 
 
+def test_consistency_of_samples_from_a_consistent_filter(rng: np.random.Generator) -> None:
+    """Gaussian errors drawn with the filter's own P: NEES ~ chi2(4), NIS ~ chi2(2) (BLK 5.4)."""
+    T = 20000
+    A = rng.normal(size=(T, 4, 4))
+    P = A @ np.transpose(A, (0, 2, 1)) + 0.1 * np.eye(4)
+    err = np.einsum("tab,tb->ta", np.linalg.cholesky(P), rng.normal(size=(T, 4)))
+    truth = rng.normal(size=(T, 4))
+    nis_true = rng.chisquare(2, size=T)
+    labels = np.repeat([1, 3], T // 2)
+    nis = np.full((T, 3), 1e6)  # the filters of the other modes are far off
+    nis[labels == 1, 0] = nis_true[labels == 1]
+    nis[labels == 3, 2] = nis_true[labels == 3]
+
+    class Res:  # the fields of DiagnosisResult that _consistency_of reads
+        state = truth + err
+        covariance = P
+        mode_numbers = (1, 2, 3)
+        strategy = "imm-ekf"
+
+    Res.nis = nis
+    c = ex._consistency_of(Res, truth, labels)
+    np.testing.assert_allclose(c["nis"], nis_true)
+    assert c["nis_dof"] == 2
+    s0 = _scored(labels, np.full((T, 3), 1 / 3))
+    sc = ex._consistency_scores([ex._Scored(**{**s0.__dict__, **c})])
+    # chi-square(k): mean k (std of the mean sqrt(2k/T) ~ 0.02), 95 % inside the 95 % band
+    assert sc["nees_mean"] == pytest.approx(4.0, abs=0.1) and sc["nis_mean"] == pytest.approx(2.0, abs=0.1)
+    assert sc["nees_in_band"] == pytest.approx(0.95, abs=0.01) and sc["nis_in_band"] == pytest.approx(0.95, abs=0.01)
+    assert sc["nees_median"] == pytest.approx(3.357, abs=0.1)  # chi2(4) median
+    # a non-positive-definite covariance gives NaN for that sample only
+    P2 = P.copy()
+    P2[5] = -np.eye(4)
+    n2 = ex._nees_safe(err, P2)
+    assert np.isnan(n2[5]) and np.isfinite(np.delete(n2, 5)).all()
+    agg = ex._aggregate_consistency([{"consistency": sc}, {"consistency": {**sc, "nees_mean": sc["nees_mean"] + 2}}])
+    assert agg["nees_mean"] == pytest.approx(sc["nees_mean"] + 1) and agg["nees_mean_std"] == pytest.approx(np.sqrt(2))
+    assert agg["nis_dof"] == 2 and agg["nis_band_95"] == pytest.approx(list(mt.chi2_interval(2)))
+
+
 def _have_pipeline() -> bool:
     try:
         from ehafdd.imm import diagnose  # noqa: F401
@@ -142,6 +181,11 @@ def test_quick_reproduce_test1_end_to_end(tmp_path: Path) -> None:
     assert set(e["rmse"]) == set(mt.STATE_NAMES)
     assert (out / "report.html").exists() and (out / "tables.md").exists()
     assert s["meta"]["quick"] is True
+    c = e["consistency"]
+    assert c["nis_dof"] == 4 and c["nees_dof"] == 4
+    for k in ("nees_mean", "nees_in_band", "nis_mean", "nis_in_band"):
+        assert np.isfinite(c[k]) and c[k] >= 0
+    assert c["nees_in_band"] <= 1 and c["nis_in_band"] <= 1
 
 
 @pytest.mark.slow

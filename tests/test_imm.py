@@ -255,6 +255,32 @@ def test_moving_average_matches_convolution(rng):
     np.testing.assert_allclose(moving_average(x, w), ref, rtol=1e-12)
 
 
+def _cumsum_moving_average(x, window, history=None):
+    """The previous cumsum implementation of imm.moving_average (kept here as the reference)."""
+    h = np.zeros((0,) + x.shape[1:]) if history is None else history
+    full = np.concatenate([h, x], axis=0)
+    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(full, axis=0)], axis=0)
+    idx = np.arange(h.shape[0], full.shape[0]) + 1
+    lo = np.maximum(idx - window, 0)
+    return (c[idx] - c[lo]) / (idx - lo)[:, None]
+
+
+@pytest.mark.parametrize("window", [1, 2, 7, 200])
+def test_running_sum_moving_average_equals_cumsum_and_direct(rng, window):
+    # mode-probability-like rows (Dirichlet), long enough for many exact re-summations
+    x = rng.dirichlet(np.ones(9), size=5000)
+    new = moving_average(x, window)
+    np.testing.assert_allclose(new, _cumsum_moving_average(x, window), rtol=0, atol=1e-12)
+    for k in (0, 1, window - 1, window, window + 1, 2 * window + 3, 4999):
+        if k < len(x):
+            np.testing.assert_allclose(new[k], x[max(0, k - window + 1) : k + 1].mean(axis=0), rtol=0, atol=1e-14)
+    # continuing a history (streaming): equals the batch result on the concatenation
+    hist = x[:1000][-(window - 1) :] if window > 1 else x[:0]
+    np.testing.assert_allclose(moving_average(x[1000:], window, hist), new[1000:], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(moving_average(x[1000:], window, hist), _cumsum_moving_average(x[1000:], window, hist),
+                               rtol=0, atol=1e-12)  # fmt: skip
+
+
 def test_diagnose_result_and_confusion(params):
     run = _run(params, 0.4, switch_s=0.1)  # conditions 1..4 present, 5..9 absent
     res = diagnose(run, "imm-ekf", params)

@@ -151,6 +151,8 @@ class ReproduceConfig:
     interacting : bool
         Interacting bank (IMM, the thesis) or independent mode filters with a Markov
         prior on the mode probabilities only (GUIDE section 4 pitfall).
+    consistency : bool
+        Score NEES / NIS (``consistency`` block of each Test 1/2 entry).
     """
 
     tests: tuple[str, ...] = TESTS
@@ -169,6 +171,7 @@ class ReproduceConfig:
     steady_window_s: float = 0.2
     fast: bool = True
     interacting: bool = True
+    consistency: bool = True
 
     def __post_init__(self) -> None:
         bad = [t for t in self.tests if t not in TESTS]
@@ -345,6 +348,47 @@ class _Scored:
     truth: NDArray[np.float64] | None
     runtime_s: float
     omega: NDArray[np.float64] | None = None
+    nees: NDArray[np.float64] | None = None  # (T,) of the combined estimate vs the truth
+    nis: NDArray[np.float64] | None = None  # (T,) of the true-mode filter (NaN where label 0)
+    nis_dof: int = 4
+
+
+def _nees_safe(error: NDArray[np.float64], cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    """NEES by Cholesky (:func:`ehafdd.metrics.nees`); samples whose P is not PD give NaN."""
+    try:
+        return mt.nees(error, cov)
+    except np.linalg.LinAlgError:
+        out = np.full(error.shape[0], np.nan)
+        ok = np.all(np.linalg.eigvalsh(cov) > 0, axis=1)
+        if ok.any():
+            out[ok] = mt.nees(error[ok], cov[ok])
+        return out
+
+
+def _consistency_of(res: Any, truth: NDArray[np.float64] | None, labels: NDArray[np.int64]) -> dict[str, Any]:
+    """NEES of the combined estimate against the truth and NIS of the true-mode filter, per sample."""
+    nees = None if truth is None else _nees_safe(res.state - truth, res.covariance)
+    idx = {c: i for i, c in enumerate(res.mode_numbers)}
+    cols = np.array([idx.get(int(c), -1) for c in labels])
+    nis = np.full(labels.shape[0], np.nan)
+    ok = cols >= 0
+    nis[ok] = res.nis[np.flatnonzero(ok), cols[ok]]
+    return {"nees": nees, "nis": nis, "nis_dof": 2 if res.strategy == "imm-ekf" else 4}
+
+
+def _consistency_scores(runs: Sequence[_Scored]) -> dict[str, Any]:
+    """Mean and share inside the single-sample 95 % chi-square band of NEES (4 dof) and NIS."""
+    out: dict[str, Any] = {}
+    if all(r.nees is not None for r in runs):
+        c = mt.consistency(np.concatenate([r.nees for r in runs]), 4)  # type: ignore[misc]
+        out.update(nees_mean=c.mean, nees_median=float(np.nanmedian(np.concatenate([r.nees for r in runs]))),
+                   nees_in_band=c.fraction_inside)  # type: ignore[misc]  # fmt: skip
+    if all(r.nis is not None for r in runs):
+        v = np.concatenate([r.nis for r in runs])  # type: ignore[misc]
+        c = mt.consistency(v, runs[0].nis_dof)
+        out.update(nis_mean=c.mean, nis_median=float(np.nanmedian(v)), nis_in_band=c.fraction_inside)
+        out["nis_dof"] = runs[0].nis_dof
+    return out
 
 
 def _steady_after_events(s: _Scored, window_s: float) -> NDArray[np.bool_]:
@@ -366,9 +410,13 @@ def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: boo
     t0 = time.perf_counter()
     # Labels are scored here, not by diagnose (which rejects the 0 of Test 3's unnamed valve levels).
     bare = run.drop(columns=["condition"], errors="ignore")
-    res = diagnose(bare, strategy, params=params, filtered=filtered, fast=cfg.fast, interacting=cfg.interacting)
+    res = diagnose(
+        bare, strategy, params=params, filtered=filtered, fast=cfg.fast, interacting=cfg.interacting,
+        consistency=cfg.consistency,
+    )  # fmt: skip
     dt = time.perf_counter() - t0
     meas = measurements_from_run(run, filtered=filtered)
+    cons = _consistency_of(res, _truth_of(run), _labels_of(run)) if cfg.consistency else {}
     return _Scored(
         probabilities=np.asarray(res.mode_probabilities, dtype=float),
         smoothed=np.asarray(res.smoothed_probabilities, dtype=float),
@@ -379,6 +427,7 @@ def _diagnose(run: pd.DataFrame, strategy: str, params: EHAParams, filtered: boo
         truth=_truth_of(run),
         runtime_s=dt,
         omega=run["omega_cmd"].to_numpy(dtype=float),
+        **cons,
     )
 
 
@@ -457,6 +506,7 @@ def _score_runs(runs: Sequence[_Scored], cfg: ReproduceConfig, include_start: bo
         "mean_correct_probability": mt.mean_correct_probability(cm),
         "correct_mode_probability_steady": np.diagonal(cm_steady).copy(),
         "mean_correct_probability_steady": mt.mean_correct_probability(cm_steady),
+        "consistency": _consistency_scores(runs),
     }
     if by_step and len({len(b[0]) for b in by_step}) == 1:
         out["correct_mode_probability_by_step"] = np.array([b[0] for b in by_step])
@@ -537,6 +587,7 @@ def _aggregate(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
         out[key] = dict(zip(mt.STATE_NAMES, st.mean.tolist(), strict=True))
         if key == "rmse":
             out["rmse_std"] = dict(zip(mt.STATE_NAMES, st.std.tolist(), strict=True))
+    out["consistency"] = _aggregate_consistency(per_seed)
     out["switches"] = first["switches"]
     if "step_speed_rad_s" in first:
         out["step_speed_rad_s"] = first["step_speed_rad_s"]
@@ -545,6 +596,24 @@ def _aggregate(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
     if first["dx"]:
         out["dx"]["detection_delays_s"] = mt.monte_carlo([p["dx"]["detection_delays_s"] for p in per_seed]).mean
     out["seeds"] = len(per_seed)
+    return out
+
+
+def _aggregate_consistency(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Monte Carlo mean and std of the per-seed consistency scores (+ the 95 % bands)."""
+    blocks = [p.get("consistency", {}) for p in per_seed]
+    keys = [k for k in blocks[0] if all(k in b for b in blocks) and not k.endswith("_dof")]
+    out: dict[str, Any] = {}
+    if "nis_dof" in blocks[0]:
+        out["nis_dof"] = int(blocks[0]["nis_dof"])
+        out["nis_band_95"] = list(mt.chi2_interval(out["nis_dof"]))
+    for k in keys:
+        v = np.array([b[k] for b in blocks], dtype=float)
+        out[k] = float(np.mean(v))
+        out[f"{k}_std"] = float(np.std(v, ddof=1)) if v.size > 1 else 0.0
+    if keys:
+        out["nees_dof"] = 4
+        out["nees_band_95"] = list(mt.chi2_interval(4))
     return out
 
 

@@ -358,17 +358,25 @@ def build_bank(spec: BankSpec) -> list[Any]:
 
 
 def moving_average(x: NDArray, window: int, history: NDArray | None = None) -> NDArray:
-    """Trailing moving average along axis 0 over up to ``window`` samples.
+    """Trailing moving average along axis 0 over up to ``window`` samples (Section 6.1.1).
 
     ``history`` holds the (up to window - 1) samples before ``x`` so that chunked and
-    batch evaluation agree; early samples average over what is available.
+    batch evaluation agree; early samples average over what is available.  Running sums
+    in a numba kernel (:func:`ehafdd.filters._fast.moving_average`, O(1) per sample,
+    re-summed every ``window`` samples).
     """
-    h = np.zeros((0,) + x.shape[1:]) if history is None else history
-    full = np.concatenate([h, x], axis=0)
-    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(full, axis=0)], axis=0)
-    idx = np.arange(h.shape[0], full.shape[0]) + 1
-    lo = np.maximum(idx - window, 0)
-    return (c[idx] - c[lo]) / (idx - lo)[:, None]
+    from .filters import _fast
+
+    if int(window) < 1:
+        raise ParameterError(f"window must be >= 1, got {window}")
+    xx = np.asarray(x, dtype=float)
+    squeeze = xx.ndim == 1
+    x2 = np.ascontiguousarray(xx.reshape(xx.shape[0], -1))
+    h = np.zeros((0, x2.shape[1])) if history is None else np.asarray(history, dtype=float)
+    h2 = np.ascontiguousarray(h.reshape(h.shape[0], x2.shape[1]))
+    out = np.empty_like(x2)
+    _fast.moving_average(h2, x2, int(window), out)
+    return out[:, 0] if squeeze else out.reshape(xx.shape)
 
 
 class IMMRunner:
@@ -609,7 +617,10 @@ class IMMRunner:
         out = moving_average(mu, self.smoothing_window, self._history)
         keep = self.smoothing_window - 1
         if keep > 0:
-            self._history = np.concatenate([self._history, mu], axis=0)[-keep:]
+            if mu.shape[0] >= keep:
+                self._history = mu[-keep:].copy()
+            else:
+                self._history = np.concatenate([self._history, mu], axis=0)[-keep:]
         return out
 
     def process(self, chunk: pd.DataFrame) -> DiagnosisResult:

@@ -1383,3 +1383,42 @@ def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, bou
             E[j, a] = Es[a, j]
         stats[0] += nbad[j]
         stats[1] += nweak[j]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def moving_average(history, x, window, out):
+    """Trailing moving average of ``x`` (T, n) continuing ``history`` (H, n), running sums.
+
+    ``out[k]`` is the mean of the last ``min(H + k + 1, window)`` rows of the concatenation
+    ``[history; x]`` ending at ``x[k]``.  O(1) per sample: the window sum is updated by
+    adding the new row and subtracting the one that leaves; every ``window`` samples it is
+    recomputed from scratch so that rounding does not accumulate over long runs.
+    """
+    H = history.shape[0]
+    T = x.shape[0]
+    n = x.shape[1]
+    s = np.zeros(n)
+    lo = H - window + 1 if H - window + 1 > 0 else 0
+    for i in range(lo, H):
+        for c in range(n):
+            s[c] += history[i, c]
+    for k in range(T):
+        i = H + k  # index in the concatenation
+        j = i - window  # row leaving the window
+        if k % window == window - 1:
+            # exact re-summation of rows i - window + 1 .. i
+            a = i - window + 1 if i - window + 1 > 0 else 0
+            for c in range(n):
+                s[c] = 0.0
+            for r in range(a, i + 1):
+                for c in range(n):
+                    s[c] += history[r, c] if r < H else x[r - H, c]
+        else:
+            for c in range(n):
+                s[c] += x[k, c]
+                if j >= 0:
+                    s[c] -= history[j, c] if j < H else x[j - H, c]
+        cnt = i + 1 if i + 1 < window else window
+        inv = 1.0 / cnt
+        for c in range(n):
+            out[k, c] = s[c] * inv
