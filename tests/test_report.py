@@ -68,6 +68,20 @@ def _synthetic_result() -> ReproductionResult:
         "false_alarm_rate": 0.0,
         "dx": {"true_detection_rate": 0.9},
         "thesis": thesis,
+        "consistency": {
+            "nees_mean": 123.4,
+            "nees_mean_std": 5.6,
+            "nees_median": 45.6,
+            "nees_in_band": 0.0731,
+            "nees_in_band_std": 0.0042,
+            "nis_dof": 2,
+            "nis_mean": 7.89,
+            "nis_mean_std": 0.12,
+            "nis_median": 3.21,
+            "nis_in_band": 0.6543,
+            "nis_in_band_std": 0.01,
+            "nees_dof": 4,
+        },
     }
     seg = np.full((13, 9), 0.01)
     seg[:, 0] = np.linspace(0.9, 0.0, 13)
@@ -206,3 +220,16 @@ def test_test3_table_rates_have_one_decimal() -> None:
     assert "<td>—</td>" in html  # missing value
     assert "argmax switches per s (raw probabilities)" in html
     assert f"<td>{100 * 6 / 9:.1f}</td>" in html  # the six friction modes summed: 66.7 %
+
+
+def test_consistency_table_and_html(written: tuple[ReproductionResult, Path, list[Path]]) -> None:
+    _, tmp_path, files = written
+    assert "consistency.csv" in {p.name for p in files}
+    lines = (tmp_path / "tables" / "consistency.csv").read_text().splitlines()
+    row = dict(zip(lines[0].split(","), lines[1].split(","), strict=True))
+    assert row["strategy"] == "imm-ekf" and float(row["nees_in_band"]) == pytest.approx(0.0731)
+    assert float(row["nis_mean"]) == pytest.approx(7.89) and row["nis_dof"] == "2"
+    md = (tmp_path / "tables.md").read_text()
+    assert "123 ± 5.6" in md and "7.3 ± 0.4" in md and "65.4 ± 1.0" in md
+    html = (tmp_path / "report.html").read_text()
+    assert "filter consistency (NEES / NIS)" in html and "123 ± 5.6" in html and "7.89 ± 0.12" in html

@@ -366,6 +366,31 @@ def _write_tables(summary: dict[str, Any], out: Path) -> tuple[list[Path], str]:
                 [(r[0], r[1], STRATEGY_LABELS[r[2]], *(_sci(v) for v in r[3:])) for r in bt_rows],
             )
         )
+    # consistency (NEES / NIS)
+    cs_rows = consistency_rows(summary)
+    if cs_rows:
+        p = tdir / "consistency.csv"
+        atomic_write_text(p, _csv(list(cs_rows[0]), [list(r.values()) for r in cs_rows]))
+        written.append(p)
+        md.append(
+            "\n## Consistency (no thesis values): NEES of the combined estimate vs the true states (4 dof), "
+            "NIS of the true-mode filter (2 dof EKF, 4 dof SVSF); in band = share of samples inside the "
+            "single-sample 95 % chi-square interval (0.95 if consistent); mean ± std over seeds\n\n"
+        )
+        md.append(
+            _md(
+                ["test", "measurement", "strategy", "NEES mean", "NEES median", "NEES in band", "NIS dof",
+                 "NIS mean", "NIS median", "NIS in band"],
+                [
+                    (r["test"], r["measurement"], STRATEGY_LABELS[r["strategy"]],
+                     _pm(r["nees_mean"], r["nees_mean_std"]), _sci(r["nees_median"]),
+                     _pm(r["nees_in_band"], r["nees_in_band_std"], pct=True), str(r["nis_dof"]),
+                     _pm(r["nis_mean"], r["nis_mean_std"]), _sci(r["nis_median"]),
+                     _pm(r["nis_in_band"], r["nis_in_band_std"], pct=True))
+                    for r in cs_rows
+                ],
+            )
+        )  # fmt: skip
     # Test 3
     for meas, by_strat in summary.get("test3", {}).items():
         for strat, e in by_strat.items():
@@ -394,6 +419,55 @@ def _write_tables(summary: dict[str, Any], out: Path) -> tuple[list[Path], str]:
     atomic_write_text(p, mdtext)
     written.append(p)
     return written, mdtext
+
+
+def consistency_rows(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per Test 1/2 entry with a ``consistency`` block (NEES / NIS mean, median, in-band share)."""
+    keys = ("nees_mean", "nees_mean_std", "nees_median", "nees_in_band", "nees_in_band_std",
+            "nis_dof", "nis_mean", "nis_mean_std", "nis_median", "nis_in_band", "nis_in_band_std")  # fmt: skip
+    rows = []
+    for test, meas, strat, e in _entries(summary):
+        c = e.get("consistency")
+        if not c or "nees_mean" not in c:
+            continue
+        rows.append({"test": test, "measurement": meas, "strategy": strat, **{k: c.get(k, float("nan")) for k in keys}})
+    return rows
+
+
+def _pm(x: Any, sd: Any, pct: bool = False) -> str:
+    """``x ± sd`` (percent when ``pct``)."""
+    if pct:
+        return f"{_pct(x)} ± {_pct(sd)}"
+    return f"{_sci(x)} ± {_sci(sd)}"
+
+
+def _consistency_html(summary: dict[str, Any], test: str) -> str:
+    rows = [r for r in consistency_rows(summary) if r["test"] == test]
+    if not rows:
+        return ""
+    body = [
+        [
+            _td(r["measurement"], "l"),
+            _td(STRATEGY_LABELS[r["strategy"]], "l"),
+            _td(_pm(r["nees_mean"], r["nees_mean_std"])),
+            _td(_sci(r["nees_median"])),
+            _td(_pm(r["nees_in_band"], r["nees_in_band_std"], pct=True)),
+            _td(str(r["nis_dof"])),
+            _td(_pm(r["nis_mean"], r["nis_mean_std"])),
+            _td(_sci(r["nis_median"])),
+            _td(_pm(r["nis_in_band"], r["nis_in_band_std"], pct=True)),
+        ]
+        for r in rows
+    ]
+    cap = (
+        "<p>NEES of the combined IMM estimate (eq. 3-27 covariance incl. the spread of the mode means) against "
+        "the simulator's true states (4 dof; consistent: mean 4, 95 % of samples in [0.48, 11.1]) and NIS of the "
+        "filter of the true mode (2 dof for the EKF, 4 for the SVSF). The filters face model mismatch on the "
+        "rig plant, so values far above the dof are expected. Mean ± std over seeds.</p>"
+    )
+    header = ["measurement", "strategy", "NEES mean", "NEES median", "NEES in 95 % band (%)", "NIS dof",
+              "NIS mean", "NIS median", "NIS in 95 % band (%)"]  # fmt: skip
+    return cap + _table(header, body)
 
 
 def _nanmean(x: Any) -> float:
@@ -1018,6 +1092,9 @@ def render_html(summary: dict[str, Any], plots: dict[str, list[tuple[str, bytes]
         if bt:
             parts.append("<h3>Beyond the thesis: decisions, delays, DX-benchmark metrics</h3>" + bt)
             parts.append(_delays_html(summary, test))
+        cs = _consistency_html(summary, test)
+        if cs:
+            parts.append("<h3>Beyond the thesis: filter consistency (NEES / NIS)</h3>" + cs)
         for t2, meas, strat, e in _entries(summary):
             if t2 == test and "confusion" in e:
                 tab = e.get("thesis", {}).get("table", "")
