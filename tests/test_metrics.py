@@ -133,6 +133,12 @@ def test_nees_against_direct_inverse(rng: np.random.Generator) -> None:
     direct = np.einsum("ti,tij,tj->t", e, np.linalg.inv(P), e)
     np.testing.assert_allclose(m.nees(e, P), direct, rtol=1e-10)
     np.testing.assert_allclose(m.nis(e, P), direct, rtol=1e-10)
+    bad = P.copy()
+    bad[7] = -np.eye(n)
+    with pytest.raises(m.MetricsError, match="sample 7"):
+        m.nees(e, bad)
+    q = m.nees(e, bad, not_pd="nan")
+    assert np.isnan(q[7]) and np.allclose(np.delete(q, 7), np.delete(direct, 7), rtol=1e-10)
 
 
 def test_nees_consistent_gaussian_is_chi2(rng: np.random.Generator) -> None:

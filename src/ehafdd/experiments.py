@@ -354,22 +354,19 @@ class _Scored:
 
 
 def _nees_safe(error: NDArray[np.float64], cov: NDArray[np.float64]) -> NDArray[np.float64]:
-    """NEES by Cholesky (:func:`ehafdd.metrics.nees`); samples whose P is not PD give NaN."""
-    try:
-        return mt.nees(error, cov)
-    except np.linalg.LinAlgError:
-        out = np.full(error.shape[0], np.nan)
-        ok = np.all(np.linalg.eigvalsh(cov) > 0, axis=1)
-        if ok.any():
-            out[ok] = mt.nees(error[ok], cov[ok])
-        return out
+    """NEES (:func:`ehafdd.metrics.nees`); samples whose P is not positive definite give NaN."""
+    return mt.nees(error, cov, not_pd="nan")
 
 
 def _consistency_of(res: Any, truth: NDArray[np.float64] | None, labels: NDArray[np.int64]) -> dict[str, Any]:
     """NEES of the combined estimate against the truth and NIS of the true-mode filter, per sample."""
     nees = None if truth is None else _nees_safe(res.state - truth, res.covariance)
-    idx = {c: i for i, c in enumerate(res.mode_numbers)}
-    cols = np.array([idx.get(int(c), -1) for c in labels])
+    modes = np.asarray(res.mode_numbers, dtype=np.int64)
+    lut = np.full(int(modes.max()) + 1, -1, dtype=np.int64)
+    lut[modes] = np.arange(modes.size)
+    lab = np.asarray(labels, dtype=np.int64)
+    inside = (lab >= 0) & (lab < lut.size)
+    cols = np.where(inside, lut[np.clip(lab, 0, lut.size - 1)], -1)
     nis = np.full(labels.shape[0], np.nan)
     ok = cols >= 0
     nis[ok] = res.nis[np.flatnonzero(ok), cols[ok]]

@@ -448,22 +448,64 @@ def switch_rate(decisions: ArrayLike, t: ArrayLike) -> float:
 # --------------------------------------------------------------------------- consistency
 
 
-def _quadratic(e: NDArray[np.float64], C: NDArray[np.float64]) -> NDArray[np.float64]:
+@numba.njit(cache=True)
+def _quadratic_chol(e, C, out):  # pragma: no cover - compiled
+    """out[t] = e_t^T C_t^-1 e_t by an in-place Cholesky per sample; NaN where C_t is not PD."""
+    T, n = e.shape
+    L = np.empty((n, n))
+    y = np.empty(n)
+    for t in range(T):
+        ok = True
+        for i in range(n):
+            for j in range(i + 1):
+                s = C[t, i, j]
+                for k in range(j):
+                    s -= L[i, k] * L[j, k]
+                if i == j:
+                    if not s > 0.0:
+                        ok = False
+                        break
+                    L[i, i] = np.sqrt(s)
+                else:
+                    L[i, j] = s / L[j, j]
+            if not ok:
+                break
+        if not ok:
+            out[t] = np.nan
+            continue
+        q = 0.0
+        for i in range(n):
+            s = e[t, i]
+            for k in range(i):
+                s -= L[i, k] * y[k]
+            y[i] = s / L[i, i]
+            q += y[i] * y[i]
+        out[t] = q
+
+
+def _quadratic(e: NDArray[np.float64], C: NDArray[np.float64], not_pd: str) -> NDArray[np.float64]:
+    if not_pd not in ("raise", "nan"):
+        raise MetricsError(f"not_pd must be 'raise' or 'nan', got {not_pd!r}")
     if e.ndim == 1:
         e = e[:, None]
     T, n = e.shape
     if C.shape != (T, n, n):
         raise MetricsError(f"covariances must have shape ({T}, {n}, {n}), got {C.shape}")
-    L = np.linalg.cholesky(C)
-    y = np.linalg.solve(L, e[:, :, None])[:, :, 0]
-    return np.sum(y * y, axis=1)
+    out = np.empty(T)
+    _quadratic_chol(np.ascontiguousarray(e, dtype=float), np.ascontiguousarray(C, dtype=float), out)
+    if not_pd == "raise":
+        bad = np.isnan(out) & np.all(np.isfinite(e), axis=1) & np.all(np.isfinite(C), axis=(1, 2))
+        if bad.any():
+            raise MetricsError(f"covariance not positive definite at sample {int(np.argmax(bad))}")
+    return out
 
 
-def nees(error: ArrayLike, covariance: ArrayLike) -> NDArray[np.float64]:
+def nees(error: ArrayLike, covariance: ArrayLike, not_pd: str = "raise") -> NDArray[np.float64]:
     r"""Normalised estimation-error squared :math:`\epsilon_k = e_k^T P_k^{-1} e_k`.
 
-    Computed with Cholesky solves.  For a consistent filter it is chi-square with
-    ``n`` degrees of freedom (Bar-Shalom, Li & Kirubarajan 2001, Sec. 5.4).
+    Computed with a Cholesky factorisation per sample (compiled).  For a consistent
+    filter it is chi-square with ``n`` degrees of freedom (Bar-Shalom, Li &
+    Kirubarajan 2001, Sec. 5.4).
 
     Parameters
     ----------
@@ -471,13 +513,16 @@ def nees(error: ArrayLike, covariance: ArrayLike) -> NDArray[np.float64]:
         Estimate minus truth.
     covariance : array_like, shape (T, n, n)
         The filter's posterior covariance.
+    not_pd : {'raise', 'nan'}
+        A covariance that is not positive definite raises :class:`MetricsError`, or
+        gives NaN for that sample.
     """
-    return _quadratic(np.asarray(error, dtype=float), np.asarray(covariance, dtype=float))
+    return _quadratic(np.asarray(error, dtype=float), np.asarray(covariance, dtype=float), not_pd)
 
 
-def nis(innovation: ArrayLike, innovation_cov: ArrayLike) -> NDArray[np.float64]:
-    r"""Normalised innovation squared :math:`\nu_k^T S_k^{-1} \nu_k` (chi-square, ``m`` dof)."""
-    return _quadratic(np.asarray(innovation, dtype=float), np.asarray(innovation_cov, dtype=float))
+def nis(innovation: ArrayLike, innovation_cov: ArrayLike, not_pd: str = "raise") -> NDArray[np.float64]:
+    r"""Normalised innovation squared :math:`\nu_k^T S_k^{-1} \nu_k` (chi-square, ``m`` dof); see :func:`nees`."""
+    return _quadratic(np.asarray(innovation, dtype=float), np.asarray(innovation_cov, dtype=float), not_pd)
 
 
 def chi2_interval(dof: int, n_runs: int = 1, alpha: float = 0.05) -> tuple[float, float]:
