@@ -764,7 +764,11 @@ class DiagnosisResult:
         return float(vals.mean())
 
     def to_pandas(self) -> pd.DataFrame:
-        """Columns t, mu_<i>, mu_smooth_<i> (i = condition number), x1..x4 estimates, condition."""
+        """Columns t, mu_<i>, mu_smooth_<i> (i = condition number), est_<state>, decision, condition.
+
+        With the consistency outputs also ``var_<state>`` (diagonal of the combined
+        covariance) and ``nis_<i>`` (NIS of mode i's filter).
+        """
         data: dict[str, Any] = {"t": self.t}
         for c, col in zip(self.mode_numbers, self.mode_probabilities.T, strict=True):
             data[f"mu_{c}"] = col
@@ -774,10 +778,26 @@ class DiagnosisResult:
             ("position_m", "velocity_m_s", "acceleration_m_s2", "delta_p_pa"), self.state.T, strict=True
         ):
             data[f"est_{name}"] = col
+        if self.covariance is not None:
+            for i, name in enumerate(("position_m", "velocity_m_s", "acceleration_m_s2", "delta_p_pa")):
+                data[f"var_{name}"] = self.covariance[:, i, i]
+        if self.nis is not None:
+            for c, col in zip(self.mode_numbers, self.nis.T, strict=True):
+                data[f"nis_{c}"] = col
         data["decision"] = self.decision
         if self.condition is not None:
             data["condition"] = self.condition
         return pd.DataFrame(data)
+
+    def true_mode_nis(self) -> NDArray[np.float64]:
+        """NIS of the filter of the true condition per sample (needs ``consistency=True`` and labels)."""
+        if self.nis is None:
+            raise ParameterError("no NIS (run diagnose with consistency=True)")
+        if self.condition is None:
+            raise ParameterError("no true condition labels (input had no 'condition' column)")
+        idx = {c: i for i, c in enumerate(self.mode_numbers)}
+        cols = np.array([idx[int(c)] for c in self.condition])
+        return self.nis[np.arange(self.n_samples), cols]
 
     def plot(self, path: str | None = None, smoothed: bool = True):  # noqa: ANN201
         """Mode probabilities against time (true condition shaded when known); returns the figure."""

@@ -151,3 +151,30 @@ def test_diagnose_missing_predict_reports_counts(run_df, tmp_path, capsys, strat
     # text mode names the counts
     assert main(["diagnose", str(src), "--strategy", strategy, "--missing", "predict", "--out", str(out)]) == 0
     assert "masked samples" in capsys.readouterr().out
+
+
+def test_diagnose_consistency_columns_and_true_mode_nis(run_df, tmp_path, capsys):
+    from scipy import stats
+
+    src = tmp_path / "run.parquet"
+    run_df.to_parquet(src)
+    out = tmp_path / "probs.parquet"
+    rc = main(["diagnose", str(src), "--strategy", "imm-svsf-vbl", "--consistency", "--json", "--out", str(out)])
+    assert rc == 0
+    s = json.loads(capsys.readouterr().out)["true_mode_nis"]
+    table = pd.read_parquet(out)
+    for name in ("position_m", "velocity_m_s", "acceleration_m_s2", "delta_p_pa"):
+        assert (table[f"var_{name}"] > 0).all()
+    nis = table[[f"nis_{i}" for i in range(1, 10)]].to_numpy()
+    cond = run_df["condition"].to_numpy()
+    true = nis[np.arange(len(cond)), cond - 1]
+    lo, hi = stats.chi2.ppf([0.025, 0.975], 4)
+    assert s["dof"] == 4 and s["band_95"] == pytest.approx([lo, hi])
+    assert s["mean"] == pytest.approx(true.mean())
+    assert s["in_band_95"] == pytest.approx(np.mean((true >= lo) & (true <= hi)))
+    # without the flag: no extra columns, same probabilities
+    rc = main(["diagnose", str(src), "--strategy", "imm-svsf-vbl", "--out", str(tmp_path / "p2.parquet"), "--quiet"])
+    assert rc == 0
+    plain = pd.read_parquet(tmp_path / "p2.parquet")
+    assert not any(c.startswith(("nis_", "var_")) for c in plain.columns)
+    np.testing.assert_array_equal(plain["mu_3"].to_numpy(), table["mu_3"].to_numpy())

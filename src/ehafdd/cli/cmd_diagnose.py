@@ -18,6 +18,7 @@ EXAMPLES = """\
   ehafdd diagnose run.parquet --strategy imm-svsf-vbl --out probs.parquet --json
   ehafdd diagnose run.csv --strategy imm-ekf --filtered --out probs.parquet
   ehafdd diagnose run.parquet --strategy imm-ekf --non-interacting --json --out probs.csv
+  ehafdd diagnose run.parquet --strategy imm-svsf-vbl --consistency --json --out probs.parquet
   ehafdd diagnose rig.csv --strategy imm-svsf-vbl --columns t=time,position_m=x_enc[mm] --units delta_p_pa=bar \\
       --resample 10khz --missing predict --out probs.parquet
 """
@@ -56,6 +57,12 @@ def register(sub: Any) -> None:
     p.add_argument("--psi-shape", choices=["matrix", "gain"], default="matrix",
                    help="VBL width: diagonal of the psi matrix (default) or from diag(P S^-1)")  # fmt: skip
     p.add_argument("--reference", action="store_true", help="use the NumPy reference instead of the numba kernels")
+    p.add_argument(
+        "--consistency",
+        action="store_true",
+        help="also write var_<state> (combined covariance diagonal, eq. 3-27) and nis_<i> (NIS of each "
+        "mode filter) columns; --json adds the NIS of the true mode's filter when labels are present",
+    )
     p.add_argument("--out", metavar="FILE", required=True, help="output table (.parquet or .csv)")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -110,6 +117,13 @@ def summary(res: Any) -> dict[str, Any]:
         out["confusion"] = [[None if not np.isfinite(v) else float(v) for v in row] for row in conf]
         out["accuracy"] = res.accuracy()
         out["mean_correct_probability"] = res.mean_correct_probability()
+        if res.nis is not None:
+            from ..metrics import consistency
+
+            dof = 2 if res.strategy == "imm-ekf" else 4
+            c = consistency(res.true_mode_nis(), dof)
+            out["true_mode_nis"] = {"dof": dof, "mean": c.mean, "in_band_95": c.fraction_inside,
+                                    "band_95": list(c.interval)}  # fmt: skip
     return out
 
 
@@ -133,6 +147,7 @@ def run(args: argparse.Namespace) -> int:
         psi_shape=args.psi_shape,
         progress=progress,
         missing=args.missing,
+        consistency=args.consistency,
     )
     _write_table(res.to_pandas(), args.out)
     out = summary(res)
