@@ -60,7 +60,10 @@ leaving out ``steady_window_s`` after every change and input reversal),
 ``accuracy`` (+ ``_std``), ``accuracy_hysteresis``, ``rmse`` / ``rmse_std`` /
 ``rmse_true`` ({state: value}), ``detection_delay_s`` and ``isolation_delay_s`` (per
 change, MC mean), ``switches``, ``false_alarm_rate``, ``dx`` (DX-benchmark metrics),
-``runtime_s`` and ``thesis`` (the thesis
+``runtime_s``, ``consistency`` (NEES of the combined estimate against the simulator's
+true states and NIS of the true-mode filter: ``nees_mean``, ``nees_median``,
+``nees_in_band``, ``nis_mean``, ``nis_median``, ``nis_in_band``, each with ``_std`` over
+seeds, ``nees_dof``, ``nis_dof``, ``nees_band_95``, ``nis_band_95``) and ``thesis`` (the thesis
 table name, confusion matrix, diagonal, mean and RMSE where printed).  A Test-3 entry
 holds ``mode_probability_mean_by_segment`` (13x9), ``decision_switches_per_s_by_segment``
 (13, argmax changes of the smoothed probabilities per second; ``raw_...`` of the raw ones), ``leak_volts``,
