@@ -258,3 +258,25 @@ def test_quick_test3_growing_leakage_entry() -> None:
     assert set(e["peak_leak_volts"]) == {"Normal", "Minor Leakage", "Major Leakage"}
     assert np.asarray(e["segment_edges_s"], dtype=float)[-1] == pytest.approx(26.0 * 0.25)
     assert [tr.test for tr in res.traces] == ["test3"]
+
+
+@needs_pipeline
+def test_quick_reproduce_without_consistency(tmp_path: Path) -> None:
+    from ehafdd.cli import main
+
+    out = tmp_path / "nc"
+    argv = [
+        "reproduce",
+        "test1",
+        "--quick",
+        "--out",
+        str(out),
+        "--quiet",
+        "--strategies",
+        "imm-ekf",
+        "--no-consistency",
+    ]
+    assert main(argv) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["test1"]["unfiltered"]["imm-ekf"]["consistency"] == {}
+    assert not (out / "tables" / "consistency.csv").exists()

@@ -59,6 +59,8 @@ def register(sub: Any) -> None:
         help="interacting IMM (thesis, default) or independent mode filters with a Markov prior",
     )
     p.add_argument("--reference", action="store_true", help="use the NumPy reference IMM instead of the fast path")
+    p.add_argument("--no-consistency", action="store_true",
+                   help="skip the NEES/NIS scoring (the combined covariance and NIS outputs; ~20 %% faster)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary JSON on stdout")
     add_params_option(p)
@@ -85,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         strategies=strategies,
         fast=not args.reference,
         interacting=args.bank == "imm",
+        consistency=not args.no_consistency,
     )
     show = not args.quiet and sys.stderr.isatty()
     t0 = time.perf_counter()
