@@ -316,6 +316,20 @@ def test_runner_process_chunks_equals_causal_batch(params):
     np.testing.assert_array_equal(np.concatenate([p.state for p in parts]), batch.state)
     np.testing.assert_allclose(np.concatenate([p.smoothed_probabilities for p in parts]),
                                batch.smoothed_probabilities, atol=1e-12)  # fmt: skip
+    assert all(p.covariance is None and p.nis is None for p in parts)
+
+
+def test_runner_consistency_chunks_equal_batch(params):
+    run = _run(params, 0.3, switch_s=0.1).drop(columns="condition")
+    batch = diagnose(run, "imm-ekf", params, causal=True, consistency=True, chunk_size=1000)
+    runner = IMMRunner(BankSpec("imm-ekf", params), consistency=True)
+    parts = [runner.process(run.iloc[a : a + 700]) for a in range(0, len(run), 700)]
+    np.testing.assert_array_equal(np.concatenate([p.covariance for p in parts]), batch.covariance)
+    np.testing.assert_array_equal(np.concatenate([p.nis for p in parts]), batch.nis)
+    np.testing.assert_array_equal(np.concatenate([p.mode_probabilities for p in parts]), batch.mode_probabilities)
+    df = batch.to_pandas()
+    np.testing.assert_array_equal(df["var_velocity_m_s"], batch.covariance[:, 1, 1])
+    np.testing.assert_array_equal(df["nis_4"], batch.nis[:, 3])
 
 
 def test_bad_input(params):
