@@ -50,7 +50,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-KERNEL_NAMES = ("run_imm_ekf", "run_imm_svsf")
+KERNEL_NAMES = ("run_imm_ekf", "run_imm_svsf", "run_imm_ukf", "run_imm_sif")
 
 
 def _import_source(src: str, name: str, fastmath: bool):  # noqa: ANN201
@@ -97,10 +97,11 @@ class Swap:
 
         self.fast = _fast
         self.module = module
-        self.saved = {k: getattr(_fast, k) for k in KERNEL_NAMES}
+        # the kernels that both have (the first release had no UKF / SIF kernels)
+        self.saved = {k: getattr(_fast, k) for k in KERNEL_NAMES if hasattr(module, k)}
 
     def __enter__(self) -> Swap:
-        for k in KERNEL_NAMES:
+        for k in self.saved:
             setattr(self.fast, k, getattr(self.module, k))
         return self
 

@@ -780,18 +780,97 @@ def _combine_cov_soa(k, n, mu, Xs, Ps, x_out, P_out):
 
 
 @_inline
-def _run_bank(predictor, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
+def _bank_steps(predictor, updater, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts,
+                mu, om_prev, stats, outs, bufs, vecs, counts):  # fmt: skip
+    """The time loop of the bank over a (T, m) measurement array, on preallocated buffers.
+
+    Inlined into each step function of :func:`_steps` with constant ``predictor`` /
+    ``updater`` codes, so every compiled loop holds only its own pieces (and one copy of
+    the prediction per discretisation scheme).  The arguments are grouped in tuples (a call
+    with more than 30 arguments compiles to a ``*args`` call, which numba cannot inline):
+    ``opts`` = (boundary, psi, gamma, saturation, psi_shape, ut), ``outs`` = (mu_out, x_out,
+    nis_out, P_out), ``bufs`` = (Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc), ``vecs`` = (cbar,
+    icb, ll, dets), ``counts`` = (nbad, nweak).
+    """
+    boundary, psi, gamma, saturation, psi_shape, ut = opts
+    mu_out, x_out, nis_out, P_out = outs
+    Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc = bufs
+    cbar, icb, ll, dets = vecs
+    nbad, nweak = counts
+    T = z.shape[0]
+    m = z.shape[1]
+    n = C.shape[1]
+    want_cov = P_out.shape[0] > 0
+    full = predictor == PRED_UNSCENTED
+    for k in range(T):
+        u = om_prev[0]
+        _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting, full)
+        if predictor == PRED_LINEARISED:
+            if scheme == 1:
+                _predict_soa(n, u, C, act, 1, 1, Q, X0, P0, XP, PP)
+            elif scheme == 0:
+                _predict_soa(n, u, C, act, 0, 1, Q, X0, P0, XP, PP)
+            else:
+                _predict_soa(n, u, C, act, 2, nsub, Q, X0, P0, XP, PP)
+        else:
+            _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak)
+        if updater == UPD_KALMAN_H2:
+            _update_kalman_h2(z, k, n, XP, PP, Xs, Ps, R, ll, dets, nbad, nweak)
+        else:
+            _update_switching_h4(z, k, n, XP, PP, Xs, Ps, Es, R, boundary, psi, gamma, saturation, psi_shape,
+                                 ll, dets, nbad, nweak)  # fmt: skip
+        _finish_step(k, n, m, cbar, ll, dets, mu, Xs, mu_out, x_out, nis_out, stats)
+        if want_cov:
+            _combine_cov_soa(k, n, mu, Xs, Ps, x_out, P_out)
+        om_prev[0] = omega[k]
+
+
+#: The compiled time loops are built without numba's reference counting (``_nrt=False``):
+#: they allocate nothing (every buffer comes from :func:`_run_bank`), and with reference
+#: counting on, every array handed to an inlined helper costs an atomic increment and
+#: decrement per sample (about 25 calls per sample, a quarter of the kernel's time).
+_steps = nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+
+
+@_steps
+def _steps_linearised_kalman(
+    z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
+):
+    """EKF bank: linearised prediction, Kalman update with H of eq. (6-6)."""
+    _bank_steps(PRED_LINEARISED, UPD_KALMAN_H2, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+                outs, bufs, vecs, counts)  # fmt: skip
+
+
+@_steps
+def _steps_linearised_switching(
+    z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
+):
+    """SVSF / SIF bank: linearised prediction, switching-gain update with H = I4 (eq. 6-7)."""
+    _bank_steps(PRED_LINEARISED, UPD_SWITCHING_H4, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+                outs, bufs, vecs, counts)  # fmt: skip
+
+
+@_steps
+def _steps_unscented_kalman(
+    z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
+):
+    """UKF bank: unscented prediction, Kalman update with H of eq. (6-6)."""
+    _bank_steps(PRED_UNSCENTED, UPD_KALMAN_H2, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+                outs, bufs, vecs, counts)  # fmt: skip
+
+
+@_inline
+def _run_bank(steps, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
               boundary, psi, gamma, saturation, psi_shape, ut,
               X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
-    """The bank over a (T, m) measurement array: one kernel for every predictor / updater pair.
+    """The bank over a (T, m) measurement array: buffers, the time loop ``steps``, the state written back.
 
-    Inlined into each public kernel with constant ``predictor`` / ``updater`` codes, so every
-    compiled kernel holds only its own pieces (and one loop per discretisation scheme).
+    ``steps`` is the compiled loop of the predictor / updater pair (:func:`_bank_steps`),
+    ``updater`` its update code (what the a posteriori errors carry between chunks).
     """
     T = z.shape[0]
     m = z.shape[1]
     n = coeffs.shape[0]
-    want_cov = P_out.shape[0] > 0
     Xs = np.empty((4, n))
     Ps = np.empty((10, n))
     Es = np.empty((m, n))
@@ -816,28 +895,9 @@ def _run_bank(predictor, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
     Lc = np.zeros((4, 4))
     nbad = np.zeros(n, dtype=np.int64)
     nweak = np.zeros(n, dtype=np.int64)
-    full = predictor == PRED_UNSCENTED
-    for k in range(T):
-        u = om_prev[0]
-        _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting, full)
-        if predictor == PRED_LINEARISED:
-            if scheme == 1:
-                _predict_soa(n, u, C, act, 1, 1, Q, X0, P0, XP, PP)
-            elif scheme == 0:
-                _predict_soa(n, u, C, act, 0, 1, Q, X0, P0, XP, PP)
-            else:
-                _predict_soa(n, u, C, act, 2, nsub, Q, X0, P0, XP, PP)
-        else:
-            _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak)
-        if updater == UPD_KALMAN_H2:
-            _update_kalman_h2(z, k, n, XP, PP, Xs, Ps, R, ll, dets, nbad, nweak)
-        else:
-            _update_switching_h4(z, k, n, XP, PP, Xs, Ps, Es, R, boundary, psi, gamma, saturation, psi_shape,
-                                 ll, dets, nbad, nweak)  # fmt: skip
-        _finish_step(k, n, m, cbar, ll, dets, mu, Xs, mu_out, x_out, nis_out, stats)
-        if want_cov:
-            _combine_cov_soa(k, n, mu, Xs, Ps, x_out, P_out)
-        om_prev[0] = omega[k]
+    steps(z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, (boundary, psi, gamma, saturation, psi_shape, ut),
+          mu, om_prev, stats, (mu_out, x_out, nis_out, P_out), (Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc),
+          (cbar, icb, ll, dets), (nbad, nweak))  # fmt: skip
     for j in range(n):
         for a in range(4):
             X[j, a] = Xs[a, j]
@@ -866,16 +926,17 @@ def _run_bank(predictor, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
 def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
                 X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """IMM (or independent bank) of EKFs, H = eq. (6-6), over a (T, 2) measurement array."""
-    _run_bank(PRED_LINEARISED, UPD_KALMAN_H2, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
-              0, np.ones(4), 0.0, 0, 0, np.zeros(4), X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
+    _run_bank(_steps_linearised_kalman, UPD_KALMAN_H2, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+              interacting, 0, np.ones(4), 0.0, 0, 0, np.zeros(4),
+              X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, boundary, psi, gamma,
                  saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """IMM (or independent bank) of SVSFs (H = I4, eq. 6-7) over a (T, 4) measurement array."""
-    _run_bank(PRED_LINEARISED, UPD_SWITCHING_H4, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
-              boundary, psi, gamma, saturation, psi_shape, np.zeros(4),
+    _run_bank(_steps_linearised_switching, UPD_SWITCHING_H4, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+              interacting, boundary, psi, gamma, saturation, psi_shape, np.zeros(4),
               X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
 
 
@@ -887,8 +948,8 @@ def run_imm_ukf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, ut,
     ``ut`` = (sqrt(n + lambda), Wm_0, Wc_0, W_i) of the scaled sigma points
     (:func:`ehafdd.filters.ukf.sigma_weights`).
     """
-    _run_bank(PRED_UNSCENTED, UPD_KALMAN_H2, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
-              0, np.ones(4), 0.0, 0, 0, ut, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
+    _run_bank(_steps_unscented_kalman, UPD_KALMAN_H2, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+              interacting, 0, np.ones(4), 0.0, 0, 0, ut, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -900,8 +961,9 @@ def run_imm_sif(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, delt
     b_i = |E_i| (no memory term), so the SIF runs the switching update with gamma = 0 and
     the fixed widths ``delta``.
     """
-    _run_bank(PRED_LINEARISED, UPD_SWITCHING_H4, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
-              0, delta, 0.0, 0, 0, np.zeros(4), X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
+    _run_bank(_steps_linearised_switching, UPD_SWITCHING_H4, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+              interacting, 0, delta, 0.0, 0, 0, np.zeros(4),
+              X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
