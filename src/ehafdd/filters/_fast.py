@@ -9,10 +9,14 @@ step and Jacobian are the functions of :mod:`ehafdd.model` compiled as they are
 
 One kernel family
 -----------------
-Every strategy runs through one driver, :func:`_run_bank`: per sample it masks missing
-channels, mixes (eqs. 2-47/2-48), predicts every mode, updates every mode, turns the
-innovations into log-likelihoods, normalises the mode probabilities (log-sum-exp) and
-combines.  Two switches select the pieces:
+Every strategy runs through one driver: :func:`_run_bank` allocates the buffers and
+converts the state to the layout below, and the time loop :func:`_bank_steps`, per
+sample, masks missing channels, mixes (eqs. 2-47/2-48), predicts every mode, updates
+every mode, turns the innovations into log-likelihoods, normalises the mode
+probabilities (log-sum-exp) and combines.  The time loop is compiled without numba's
+reference counting (it allocates nothing): with it, each array handed to an inlined
+helper costs an atomic increment and decrement per sample, which was a fifth of the
+kernels' time.  Two switches select the pieces:
 
 ``predictor``
     0 = linearised prediction x = f(x0, u), P = F P0 F^T + Q (EKF, SVSF, SIF), any
@@ -828,7 +832,7 @@ def _bank_steps(predictor, updater, z, omega, C, act, scheme, nsub, Q, R, Pi, in
 #: The compiled time loops are built without numba's reference counting (``_nrt=False``):
 #: they allocate nothing (every buffer comes from :func:`_run_bank`), and with reference
 #: counting on, every array handed to an inlined helper costs an atomic increment and
-#: decrement per sample (about 25 calls per sample, a quarter of the kernel's time).
+#: decrement per sample (about 25 calls per sample; the loops ran 1.12-1.23x slower).
 _steps = nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 
 
