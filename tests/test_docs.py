@@ -48,3 +48,65 @@ def test_doctests(modname):
             runner.run(test)
     res = runner.summarize(verbose=False)
     assert res.failed == 0, f"{res.failed} doctest failure(s) in {modname}"
+
+
+# --------------------------------------------------------------------------------------------
+# The documentation stands alone: no reference to anything outside the repository and no notes on
+# how it was written (history belongs in CHANGELOG.md).
+
+import pathlib  # noqa: E402
+import re  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+DOC_PAGES = sorted(
+    p
+    for p in [*ROOT.joinpath("docs").rglob("*.md"), *ROOT.joinpath("docs").rglob("*.rst"), ROOT / "README.md"]
+    if "_build" not in p.parts
+)
+
+OUTSIDE_REFERENCES = {
+    "the design guide (not in the repository)": re.compile(r"\bGUIDE\b"),
+    "a path outside the repository": re.compile(r"(?<![\w.-])(?:\.\./)*shared/|/work/"),
+    "the external errata list": re.compile(r"\bERRATA(?:\.md)?\b"),
+    "the external thesis-table transcription": re.compile(r"thesis_tables"),
+    "an issue number": re.compile(r"\bissues?\s+#?\d+|(?<![\w&/])#\d+\b", re.IGNORECASE),
+    "a commit hash": re.compile(r"(?<![\w/.-])(?=[0-9a-f]*\d)(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}(?![\w-])"),
+    "a note on who wrote it": re.compile(r"(?i:appended by|this session|not mine to edit)|\bHEAD\b"),
+}
+
+
+def test_doc_pages_found():
+    names = {p.name for p in DOC_PAGES}
+    assert {"README.md", "errata.md", "model.md", "filters.md", "experiments.md"} <= names
+
+
+@pytest.mark.parametrize("page", DOC_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_docs_stand_alone(page):
+    hits = []
+    for lineno, line in enumerate(page.read_text(encoding="utf-8").splitlines(), 1):
+        for what, pattern in OUTSIDE_REFERENCES.items():
+            m = pattern.search(line)
+            if m:
+                hits.append(f"{page.name}:{lineno}: {what}: {m.group(0)!r}")
+    assert not hits, "documentation must not cite anything outside the repository:\n" + "\n".join(hits)
+
+
+@pytest.mark.parametrize(
+    "text, bad",
+    [
+        ("see GUIDE section 8", True),
+        ("as in `shared/ERRATA.md`", True),
+        ("(issue 4)", True),
+        ("fixed in #12", True),
+        ("commit `6f0b696`", True),
+        ("HEAD 263f509", True),
+        ("-- appended by the plant owner", True),
+        ("the user guide explains", False),
+        ("colour `#17becf`", False),
+        ("1500000000.0 Pa", False),
+        ("benchmarks/results/bench_live_6b0b485.json", False),
+        ("docs/errata.md item N1", False),
+    ],
+)
+def test_outside_reference_patterns(text, bad):
+    assert any(p.search(text) for p in OUTSIDE_REFERENCES.values()) is bad

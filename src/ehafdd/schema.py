@@ -57,6 +57,8 @@ __all__ = [
     "MONITOR_PROGNOSIS_KEYS",
     "BENCH_JSON_KEYS",
     "EXIT_STATUSES",
+    "SIMULATION_COLUMNS",
+    "SIMULATION_METADATA_KEYS",
     "expand_columns",
     "check_frame",
     "render_markdown",
@@ -396,14 +398,101 @@ BENCH_JSON_KEYS: tuple[JsonKey, ...] = (
 EXIT_STATUSES: tuple[ExitStatus, ...] = (
     ExitStatus(EXIT_OK, "success", "the outputs asked for"),
     ExitStatus(1, "internal error (a bug: please report the traceback)", "a traceback on stderr"),
-    ExitStatus(EXIT_USAGE, "user error: bad file, option or data", "one line on stderr; no output file"),
+    ExitStatus(
+        EXIT_USAGE,
+        "user error: bad file, option or data; also `ehafdd` without a command",
+        "one line on stderr; no output file (without a command: the list of commands on stdout)",
+    ),
     ExitStatus(
         EXIT_UNTRUSTWORTHY,
         f"diagnose / monitor: more than {LOST_LIKELIHOOD_LIMIT:.0%} of the samples had no usable likelihood "
         "(impossible or corrupt input); the result is not a verdict",
         "the outputs (those samples have decision -1) and one line on stderr saying why",
     ),
-    ExitStatus(130, "interrupted (Ctrl-C); monitor --follow finalises its output first", "partial output removed"),
+    ExitStatus(
+        130,
+        "interrupted (Ctrl-C), any command; monitor --follow finalises its output first",
+        "'ehafdd: interrupted' on stderr; partial output removed",
+    ),
+)
+
+_S1 = "0.1.0"
+_S2 = "0.2 (unreleased)"
+_TRUE = "unless --no-true-state (to_pandas(true_state=False))"
+
+#: Columns of a simulated run (``simulate --out``, ``SimulationResult.to_pandas()``), in order: the
+#: measured channels and labels first, then the true states the simulator knows and a log does not.
+SIMULATION_COLUMNS: tuple[Column, ...] = (
+    Column("t", "float64", "s", "sample time", since=_S1),
+    Column("omega_cmd", "float64", "rad/s", "pump-speed command (the model input of eq. 6-5)", since=_S1),
+    Column("position_m", "float64", "m", "measured position (encoder noise and 1 um quantisation)", since=_S1),
+    Column("p_a_pa", "float64", "Pa", "measured pressure, port a (transducer noise, clipped at full scale)", since=_S1),
+    Column("p_b_pa", "float64", "Pa", "measured pressure, port b", since=_S1),
+    Column("delta_p_pa", "float64", "Pa", "measured differential pressure p_a - p_b", since=_S1),
+    Column("velocity_m_s", "float64", "m/s", "true piston velocity", since=_S1),
+    Column("acceleration_m_s2", "float64", "m/s^2", "true piston acceleration", since=_S1),
+    Column("leak_volts", "float64", "V", "leakage valve command (10 V closed)", since=_S1),
+    Column("friction_volts", "float64", "V", "friction valve command (0 V open)", since=_S1),
+    Column(
+        "condition",
+        "int64",
+        "1",
+        "condition number where both valves sit at a named setting (Table 4-3), else 0 (not scored)",
+        since=_S1,
+    ),
+    Column("position_true_m", "float64", "m", "true position", _TRUE, _S1),
+    Column("p_a_true_pa", "float64", "Pa", "true pressure, port a", _TRUE, _S1),
+    Column("p_b_true_pa", "float64", "Pa", "true pressure, port b", _TRUE, _S1),
+    Column("delta_p_true_pa", "float64", "Pa", "true differential pressure", _TRUE, _S1),
+    Column(
+        "omega_motor_rad_s",
+        "float64",
+        "rad/s",
+        "motor speed (output of the speed loop)",
+        _TRUE,
+        _S1,
+    ),
+    Column(
+        "leak_flow_m3_s",
+        "float64",
+        "m^3/s",
+        "needle-valve leakage flow a -> b (lumped plant: the model's whole leakage, eq. 5-10)",
+        _TRUE,
+        _S1,
+    ),
+    Column(
+        "relief_flow_m3_s",
+        "float64",
+        "m^3/s",
+        "relief-valve flow a -> b (lumped plant: 0)",
+        _TRUE,
+        _S1,
+    ),
+    Column("friction_force_n", "float64", "N", "total friction force on the piston", _TRUE, _S1),
+    Column("end_stop", "bool", "", "piston at an end stop (rig)", _TRUE, _S2),
+    Column(
+        "true_sensor_fault",
+        "string",
+        "",
+        "sensor with an injected fault at this sample (delta_p, p_a, p_b, position), empty for none",
+        "when the scenario injects sensor faults",
+        _S2,
+    ),
+)
+
+#: Keys of the Parquet schema metadata that ``simulate`` writes (every value is a string; those
+#: marked JSON hold a JSON document).
+SIMULATION_METADATA_KEYS: tuple[JsonKey, ...] = (
+    JsonKey("ehafdd.units", "string (JSON object)", "unit of every column, as in the table above", since=_S1),
+    JsonKey("ehafdd.descriptions", "string (JSON object)", "one-line description of the main columns", since=_S1),
+    JsonKey("ehafdd.scenario", "string", "scenario name", since=_S1),
+    JsonKey("ehafdd.plant", "string", "'rig' or 'lumped'", since=_S1),
+    JsonKey("ehafdd.seed", "string (integer)", "seed of the plant and sensor noise", since=_S1),
+    JsonKey("ehafdd.sample_rate_hz", "string (number)", "sample rate [Hz]", since=_S1),
+    JsonKey(
+        "ehafdd.sensors", "string (JSON object)", "sensor model settings (noise, quantisation, options)", since=_S1
+    ),
+    JsonKey("ehafdd.rig", "string (JSON object)", "every rig-simulator constant used", "rig runs", _S1),
 )
 
 
@@ -541,6 +630,25 @@ def render_markdown() -> str:
                 ((f"`{k.name}`", k.type, k.present, k.since or "1", k.description) for k in keys),
             ),
         ]
+    parts += [
+        "",
+        "## Simulated run (`simulate --out`, `SimulationResult.to_pandas()`)",
+        "",
+        "A simulated run is a log with labels and the true states; `diagnose` and `monitor` read it like any "
+        "other log (they use the measured columns and the labels).",
+        "",
+        _md_table(
+            ("column", "dtype", "unit", "present", "since", "meaning"),
+            ((f"`{c.name}`", c.dtype, c.unit, c.present, c.since, c.description) for c in SIMULATION_COLUMNS),
+        ),
+        "",
+        "## Parquet metadata of `simulate`",
+        "",
+        _md_table(
+            ("key", "type", "present", "since", "meaning"),
+            ((f"`{k.name}`", k.type, k.present, k.since, k.description) for k in SIMULATION_METADATA_KEYS),
+        ),
+    ]
     parts += [
         "",
         "## Exit status",

@@ -1,0 +1,74 @@
+"""Regenerate the lumped-plant Test 1 results of docs/filters.md (table, diagonals, R, figure).
+
+Usage::
+
+    python docs/tools/filters_lumped_table.py [--figure docs/figures/filters_test1_vbl_lumped.png]
+
+Data: ``ehafdd.plant.simulate('test1', plant='lumped', seed=0)``; every strategy of the thesis on
+unfiltered and filtered measurements, interacting IMM and non-interacting bank, offline
+(zero-phase) measurements as in ``reproduce``, thesis R, default scheme and VBL options. Printed:
+mean probability of the true condition over all samples and, in brackets, the accuracy of the
+plain argmax of the smoothed probabilities (no hysteresis); the per-condition diagonals of the
+unfiltered IMM runs; R by eq. (6-8) on 1.1-1.9 s with a linear detrend per channel.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ehafdd.imm import diagnose
+from ehafdd.measurements import measurements_from_run
+from ehafdd.plant import simulate
+from ehafdd.reference import R_SEGMENT_S
+from ehafdd.signals import measurement_noise_cov
+
+STRATEGIES = ("imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl")
+LABELS = {"imm-ekf": "IMM-EKF", "imm-svsf-fbl": "IMM-SVSF-FBL", "imm-svsf-vbl": "IMM-SVSF-VBL"}
+
+
+def run_case(df, strategy: str, filtered: bool, interacting: bool):
+    """One diagnosis of the lumped Test 1 run: (mean true-condition probability, accuracy, diagonal)."""
+    res = diagnose(df, strategy, filtered=filtered, interacting=interacting, causal=False, hysteresis=0.0)
+    diag = np.diag(res.confusion())
+    return float(res.mean_correct_probability()), float(res.accuracy()), diag, res
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print the tables of docs/filters.md and optionally save the figure."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--figure", help="save the IMM-SVSF-VBL probabilities plot (unfiltered) here")
+    a = ap.parse_args(argv)
+    df = simulate("test1", plant="lumped", seed=0).to_pandas()
+    print("| strategy | unfiltered IMM | unfiltered bank | filtered IMM | filtered bank |")
+    print("|---|---|---|---|---|")
+    diagonals = {}
+    for s in STRATEGIES:
+        cells = []
+        for filtered in (False, True):
+            for interacting in (True, False):
+                mean, acc, diag, res = run_case(df, s, filtered, interacting)
+                cells.append(f"{mean:.3f} ({acc:.3f})")
+                if not filtered and interacting:
+                    diagonals[s] = diag
+                    if a.figure and s == "imm-svsf-vbl":
+                        res.plot(path=a.figure)
+        print(f"| {LABELS[s]} | " + " | ".join(cells) + " |")
+    print()
+    for s, d in diagonals.items():
+        print(f"{LABELS[s]} unfiltered IMM diagonal: [" + " ".join(f"{x:.2f}" for x in d) + "]")
+    t = df["t"].to_numpy()
+    for filtered in (False, True):
+        z = measurements_from_run(df, filtered=filtered).z_svsf
+        r = np.diag(measurement_noise_cov(z, t, *R_SEGMENT_S, detrend=True))
+        print(
+            ("filtered" if filtered else "unfiltered")
+            + " R (eq. 6-8, detrended) = diag("
+            + ", ".join(f"{x:.3g}" for x in r)
+            + ")"
+        )
+
+
+if __name__ == "__main__":
+    main()
