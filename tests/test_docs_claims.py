@@ -199,7 +199,7 @@ def _minimal_summary(tmp_path: pathlib.Path) -> pathlib.Path:
         "detection_delay_s": [0.02, float("nan")],
         "false_alarm_rate": 0.0,
         "dx": {"true_detection_rate": 1.0, "false_alarm_rate": 0.0},
-        "thesis": {"table": "6-7", "correct_mode_probability": diag, "mean_correct_probability": 0.5},
+        "thesis": {"table": "Table 6-7", "correct_mode_probability": diag, "mean_correct_probability": 0.5},
     }
     summary = {"meta": {"seeds": 1, "wall_time_s": 1.0}, "test1": {"unfiltered": {"imm-svsf-vbl": entry}}}
     path = tmp_path / "summary.json"

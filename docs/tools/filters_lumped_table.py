@@ -39,7 +39,12 @@ def main(argv: list[str] | None = None) -> None:
     """Print the tables of docs/filters.md and optionally save the figure."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--figure", help="save the IMM-SVSF-VBL probabilities plot (unfiltered) here")
+    ap.add_argument("--findings", action="store_true", help="also the VBL options, schemes and eq. 6-8 R runs")
+    ap.add_argument("--dropouts", action="store_true", help="only the missing-sample table (lumped and rig)")
     a = ap.parse_args(argv)
+    if a.dropouts:
+        dropouts()
+        return
     df = simulate("test1", plant="lumped", seed=0).to_pandas()
     print("| strategy | unfiltered IMM | unfiltered bank | filtered IMM | filtered bank |")
     print("|---|---|---|---|---|")
@@ -59,6 +64,7 @@ def main(argv: list[str] | None = None) -> None:
     for s, d in diagonals.items():
         print(f"{LABELS[s]} unfiltered IMM diagonal: [" + " ".join(f"{x:.2f}" for x in d) + "]")
     t = df["t"].to_numpy()
+    estimated = {}
     for filtered in (False, True):
         z = measurements_from_run(df, filtered=filtered).z_svsf
         r = np.diag(measurement_noise_cov(z, t, *R_SEGMENT_S, detrend=True))
@@ -68,6 +74,63 @@ def main(argv: list[str] | None = None) -> None:
             + ", ".join(f"{x:.3g}" for x in r)
             + ")"
         )
+        estimated[filtered] = np.diag(r)
+    if a.findings:
+        findings(df, estimated)
+
+
+def dropouts(rate: float = 0.05, seed: int = 5) -> None:
+    """Missing-sample table: accuracy on complete data -> with ``rate`` of position and dP dropped."""
+    rng = np.random.default_rng(seed)
+    print("| data | " + " | ".join(f"{LABELS[s]} {'filt.' if f else 'unf.'}" for s in STRATEGIES for f in (False, True)) + " |")
+    print("|---|" + "---|" * 6)
+    for plant in ("lumped", "rig"):
+        df = simulate("test1", plant=plant, seed=0).to_pandas()
+        holes = df.copy()
+        n = len(df)
+        holes.loc[rng.random(n) < rate, "position_m"] = np.nan
+        holes.loc[rng.random(n) < rate, "delta_p_pa"] = np.nan
+        cells = []
+        for s in STRATEGIES:
+            for filtered in (False, True):
+                full = diagnose(df, s, filtered=filtered, causal=False, hysteresis=0.0).accuracy()
+                gaps = diagnose(holes, s, filtered=filtered, causal=False, hysteresis=0.0, missing="predict").accuracy()
+                cells.append(f"{full:.3f} -> {gaps:.3f}")
+        print(f"| {plant} | " + " | ".join(cells) + " |")
+
+
+def findings(df, estimated) -> None:
+    """The numbers of the findings list: VBL options, discretisation schemes, R by eq. (6-8)."""
+    import warnings
+
+    from ehafdd.model import ModelConfig
+
+    for saturation in ("element", "all"):
+        for shape in ("matrix", "gain"):
+            res = diagnose(df, "imm-svsf-vbl", causal=False, hysteresis=0.0, saturation=saturation, psi_shape=shape)
+            print(f"VBL {saturation}/{shape}: {res.mean_correct_probability():.3f}")
+    for s in ("imm-ekf", "imm-svsf-vbl"):
+        res = diagnose(df, s, causal=False, hysteresis=0.0, model_config=ModelConfig("substep", n_substeps=10))
+        print(f"{LABELS[s]} substep x10: {res.mean_correct_probability():.3f}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = diagnose(df, "imm-ekf", causal=False, hysteresis=0.0, model_config=ModelConfig("euler"))
+    est = res.to_pandas()["est_velocity_m_s"].to_numpy()
+    bad = ~np.isfinite(est)
+    first_bad = float(df["t"].to_numpy()[np.argmax(bad)]) if bad.any() else None
+    print(
+        f"IMM-EKF euler: mean {res.mean_correct_probability():.3f}, lost likelihood {res.n_lost} samples, "
+        f"{len(caught)} warnings, first non-finite estimate at t = {first_bad}"
+    )
+    for s in STRATEGIES:
+        cells = []
+        for filtered in (False, True):
+            r = estimated[filtered]
+            if s == "imm-ekf":
+                r = r[np.ix_([0, 3], [0, 3])]
+            res = diagnose(df, s, filtered=filtered, causal=False, hysteresis=0.0, measurement_noise_cov=r)
+            cells.append(f"{res.mean_correct_probability():.3f}")
+        print(f"{LABELS[s]} with the eq. 6-8 R (unfiltered / filtered): " + " / ".join(cells))
 
 
 if __name__ == "__main__":

@@ -97,7 +97,7 @@ def diagonals(summary: dict[str, Any], test: str, meas: str) -> str:
     d = summary[test][meas]
     strategies = _strategies(d)
     n = summary.get("meta", {}).get("seeds", "?")
-    tables = ", ".join(f"{_ab(k)} Table {_thesis(d[k]).get('table')}" for k in strategies if _thesis(d[k]).get("table"))
+    tables = ", ".join(f"{_ab(k)} {_thesis(d[k]).get('table')}" for k in strategies if _thesis(d[k]).get("table"))
     out = [f"**{test}, {meas}** (ours ± std over {n} seeds / thesis; {tables})", ""]
     out.append("| condition | " + " | ".join(f"{_ab(k)} ours | {_ab(k)} thesis" for k in strategies) + " |")
     out.append("|---|" + "---|---|" * len(strategies))
@@ -157,6 +157,36 @@ def test3_peaks(summary: dict[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _g(x: Any) -> str:
+    """Three significant figures, exponent form from 1e4 up."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    x = float(x)
+    return f"{x:.1e}" if abs(x) >= 1e4 else f"{x:.3g}"
+
+
+def consistency(summary: dict[str, Any]) -> str:
+    """NEES / NIS table (section 7 of docs/experiments.md)."""
+    out = [
+        "| test | meas. | strategy | NEES mean | NEES median | NEES in band | NIS dof | NIS mean | NIS median | NIS in band |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    rows = 0
+    for test, meas in _sets(summary):
+        for k in _strategies(summary[test][meas]):
+            c = summary[test][meas][k].get("consistency")
+            if not c:
+                continue
+            rows += 1
+            out.append(
+                f"| {test[-1]} | {meas} | {ABBREVIATIONS.get(k, k)} | {_g(c['nees_mean'])} ± {_g(c.get('nees_mean_std'))}"
+                f" | {_g(c['nees_median'])} | {_pc(c['nees_in_band'])} ± {_pc(c.get('nees_in_band_std'))} %"
+                f" | {c['nis_dof']} | {_g(c['nis_mean'])} ± {_g(c.get('nis_mean_std'))} | {_g(c['nis_median'])}"
+                f" | {_pc(c['nis_in_band'])} ± {_pc(c.get('nis_in_band_std'))} % |"
+            )
+    return "\n".join(out) + "\n" if rows else ""
+
+
 def extras(summary: dict[str, Any]) -> str:
     """One line per entry: RMSE, delays, false alarms, DX rates (the numbers quoted in the prose)."""
     out = []
@@ -198,6 +228,7 @@ def main(argv: list[str] | None = None) -> None:
     parts = [overview(summary, variants)]
     parts += [diagonals(summary, t, m) for t, m in _sets(summary)]
     parts.append(test3_peaks(summary))
+    parts.append(consistency(summary))
     if not a.no_extras:
         parts.append(extras(summary))
     print("\n".join(p for p in parts if p))
