@@ -132,3 +132,17 @@ def test_cli_reference_lists_every_command_and_option():
     assert not stale, (
         "docs/cli.md is stale; regenerate: python docs/tools/cli_reference.py > docs/cli.md\n" + "\n".join(stale)
     )
+
+
+@pytest.mark.parametrize("page", DOC_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_docs_cite_files_and_tests_that_exist(page):
+    """Every repository path in backticks and every ``tests/...::name`` a page cites exists."""
+    text = page.read_text(encoding="utf-8")
+    missing = []
+    for m in re.finditer(r"`((?:tests|benchmarks|docs|src)/[A-Za-z0-9_./-]+?)(?:::([A-Za-z0-9_]+))?`", text):
+        path, name = ROOT / m.group(1), m.group(2)
+        if not path.exists():
+            missing.append(m.group(1))
+        elif name and f"def {name}" not in path.read_text(encoding="utf-8"):
+            missing.append(f"{m.group(1)}::{name}")
+    assert not missing, f"{page.name} cites what does not exist: {missing}"
