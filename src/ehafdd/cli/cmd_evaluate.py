@@ -7,6 +7,7 @@ import sys
 from typing import Any
 
 from ..errors import EhafddError
+from ..strategies import strategy_names
 from ._common import add_command, add_params_option, get_params, print_json
 
 EXAMPLES = """\
@@ -38,8 +39,8 @@ def register(sub: Any) -> None:
     r.add_argument("--seeds", nargs="+", default=["dev"], metavar="SEED",
                    help="'dev' (default), 'test' or benchmark seeds (each: one scenario per input kind)")  # fmt: skip
     r.add_argument("--kinds", nargs="+", default=None, metavar="KIND", help="input kinds (default all seven)")
-    r.add_argument("--strategies", nargs="+", default=None, metavar="NAME",
-                   help="imm-ekf imm-svsf-fbl imm-svsf-vbl (default all)")  # fmt: skip
+    r.add_argument("--strategies", nargs="+", default=None, metavar="NAME", choices=strategy_names(),
+                   help=f"{' '.join(strategy_names())} (default all)")  # fmt: skip
     r.add_argument("--banks", nargs="+", default=None, choices=("interacting", "independent"),
                    help="filter banks (default both)")  # fmt: skip
     r.add_argument("--r-source", nargs="+", default=["test1"], choices=("thesis", "test1", "data"),
@@ -121,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise EhafddError(f"--out: not a folder: {out}")
-    strategies = args.strategies or ["imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"]
+    strategies = args.strategies or list(strategy_names())
     banks = args.banks or ["interacting", "independent"]
     meas = {"filtered": [True], "unfiltered": [False], "both": [True, False]}[args.filtered]
     configs = () if args.no_filters else tuple(

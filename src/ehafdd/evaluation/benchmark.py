@@ -37,6 +37,7 @@ import pandas as pd
 
 from ..decision import PRODUCT_RULE, THESIS_RULE, DecisionRule, condition_levels, decide_all, model_separability_table
 from ..errors import ParameterError
+from ..strategies import strategy_names
 from .families import DEV_SEEDS, INPUT_KINDS, TEST_SEEDS, FamilySpec, ScenarioSpec, generate_scenario, scenario_specs
 from .oracle import DEFAULT_WINDOW_S, oracle_probabilities, replay_conditions, window_log_likelihoods
 from .scoring import RunScore, score_run, summarize
@@ -64,7 +65,6 @@ SCHEMA = "ehafdd.evaluate/1"
 R_SOURCES = ("thesis", "test1", "data")
 BANKS = ("interacting", "independent")
 BANK_PARAMS = ("given", "plant-identified")
-_STRATEGIES = ("imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl")
 
 
 @dataclass(frozen=True)
@@ -93,8 +93,8 @@ class BankConfig:
     causal: bool = False
 
     def __post_init__(self) -> None:
-        if self.strategy not in _STRATEGIES:
-            raise ParameterError(f"strategy must be one of {', '.join(_STRATEGIES)}, got {self.strategy!r}")
+        if self.strategy not in strategy_names():
+            raise ParameterError(f"strategy must be one of {', '.join(strategy_names())}, got {self.strategy!r}")
         if self.bank not in BANKS:
             raise ParameterError(f"bank must be one of {', '.join(BANKS)}, got {self.bank!r}")
         if self.r_source not in R_SOURCES:
@@ -117,8 +117,8 @@ PRODUCT_CONFIG = BankConfig("imm-svsf-vbl", "independent", True, "data", "plant-
 
 
 def default_configs(filtered: bool = True, r_source: str = "test1") -> tuple[BankConfig, ...]:
-    """Every strategy with both banks."""
-    return tuple(BankConfig(s, b, filtered, r_source) for s in _STRATEGIES for b in BANKS)
+    """Every registered strategy (:func:`ehafdd.strategies.strategy_names`) with both banks."""
+    return tuple(BankConfig(s, b, filtered, r_source) for s in strategy_names() for b in BANKS)
 
 
 @dataclass(frozen=True)
