@@ -254,3 +254,31 @@ def test_exit_status_of_a_bare_command():
 
     assert "without a command" in {e.code: e.meaning for e in EXIT_STATUSES}[EXIT_USAGE]
     assert main([]) == EXIT_USAGE
+
+
+# ------------------------------------------------------------------------------- filters.md
+
+
+def test_filters_lumped_table_fbl_row_and_eq_6_8_r():
+    """filters.md: the IMM-SVSF-FBL row of the lumped Test 1 table (IMM cells) and the eq. (6-8) R."""
+    from ehafdd.measurements import measurements_from_run
+    from ehafdd.plant import simulate
+    from ehafdd.reference import R_SEGMENT_S
+    from ehafdd.signals import measurement_noise_cov
+
+    tool = _load_tool("filters_lumped_table")
+    text = _page("filters.md")
+    row = next(r for r in _table_after(text, "## Results on lumped-plant data of Test 1") if r[0] == "IMM-SVSF-FBL")
+    df = simulate("test1", plant="lumped", seed=0).to_pandas()
+    for cell, filtered in ((row[1], False), (row[3], True)):
+        mean, acc, _, _ = tool.run_case(df, "imm-svsf-fbl", filtered, True)
+        printed = re.match(r"([\d.]+) \(([\d.]+)\)", cell)
+        assert printed, cell
+        assert abs(mean - float(printed.group(1))) <= 5e-4 and abs(acc - float(printed.group(2))) <= 5e-4, (
+            cell,
+            mean,
+            acc,
+        )
+    r = np.diag(measurement_noise_cov(measurements_from_run(df).z_svsf, df["t"].to_numpy(), *R_SEGMENT_S, detrend=True))
+    assert "unfiltered R =\n  diag(1.37e-12, 6.74e-5, 3.50e-5, 2.63e9)" in text
+    assert [f"{x:.3g}" for x in r] == ["1.37e-12", "6.74e-05", "3.5e-05", "2.63e+09"]
