@@ -203,3 +203,63 @@ def test_test3_leakage_percentage_against_velocity(params):
         assert means["leakage_pct"][i] == pytest.approx(ref, abs=4.0), (a, b)
         m = (t >= a + 1.0) & (t < b)
         assert np.nanstd(res.columns["leakage_pct"][m]) <= 2.0
+
+
+def test_level_changes_mask(params):
+    """Leakage/friction bits where the decided level changes; undetermined decisions are held over."""
+    from ehafdd.severity import REOPEN_FRICTION, REOPEN_LEAKAGE, level_changes
+
+    mask, last = level_changes([1, 1, 2, 2, -1, 2, 5, 5, -1, 1], params)
+    both = REOPEN_LEAKAGE | REOPEN_FRICTION
+    assert mask.tolist() == [0, 0, REOPEN_LEAKAGE, 0, 0, 0, both, 0, 0, REOPEN_FRICTION]
+    assert last == 1
+    # streaming: the previous chunk's last valid decision carries over
+    m2, last2 = level_changes([-1, 3, 3], params, previous=2)
+    assert m2.tolist() == [0, REOPEN_LEAKAGE, 0] and last2 == 3
+    m3, last3 = level_changes([-1, -1], params, previous=4)
+    assert m3.tolist() == [0, 0] and last3 == 4
+
+
+@settings(max_examples=15, deadline=None)
+@given(chunk=st.integers(min_value=7, max_value=30000), at=st.integers(min_value=0, max_value=29999))
+def test_chunked_equals_batch_with_reopen(params, chunk, at):
+    """A re-opening at a given sample gives the same result whatever the chunking."""
+    cond = _condition(params, params.condition(1).leakage.coefficient + 4e-11)
+    run = _steady_log(params, cond, [94.25, -70.0, 110.0], seconds=1.0)
+    rng = np.random.default_rng(2)
+    run["position_m"] += rng.normal(0, 1e-6, len(run))
+    run["delta_p_pa"] += rng.normal(0, 5e4, len(run))
+    reopen = np.zeros(len(run), dtype=np.int8)
+    reopen[at] = 3
+    arr = [run[c].to_numpy() for c in ("t", "omega_cmd", "position_m", "delta_p_pa")]
+    a = SeverityEstimator(params).update(*arr, reopen=reopen)
+    est = SeverityEstimator(params)
+    parts = [
+        est.update(*(x[i : i + chunk] for x in arr), reopen=reopen[i : i + chunk]) for i in range(0, len(run), chunk)
+    ]
+    for k in SEVERITY_COLUMNS:
+        np.testing.assert_array_equal(a.columns[k], np.concatenate([p.columns[k] for p in parts]))
+
+
+def test_reopen_speeds_up_a_step(params):
+    """After a step of the leakage, a re-opening at the step converges at once; without it the
+    filter waits for its change detector (five 10 ms blocks of large innovations): 40 ms after
+    the step the error is much smaller with the re-opening."""
+    lo = _condition(params, params.condition(1).leakage.coefficient + 2e-11)
+    hi = _condition(params, params.condition(1).leakage.coefficient + 8e-11)
+    a = _steady_log(params, lo, [94.25], seconds=3.0)
+    b = _steady_log(params, hi, [94.25], seconds=1.0)
+    b["t"] += a["t"].iloc[-1] + 1e-4
+    b["position_m"] += a["position_m"].iloc[-1]
+    run = pd.concat([a, b], ignore_index=True)
+    rng = np.random.default_rng(3)
+    run["delta_p_pa"] += rng.normal(0, 5e4, len(run))
+    arr = [run[c].to_numpy() for c in ("t", "omega_cmd", "position_m", "delta_p_pa")]
+    k = len(a)
+    reopen = np.zeros(len(run), dtype=np.int8)
+    reopen[k + 50] = 1  # the diagnosis confirms the change 5 ms later
+    with_ = SeverityEstimator(params).update(*arr, reopen=reopen).excess_leakage_m3_per_s_pa
+    without = SeverityEstimator(params).update(*arr).excess_leakage_m3_per_s_pa
+    j = k + 400  # 40 ms after the step
+    assert abs(with_[j] - 8e-11) < 0.2 * abs(without[j] - 8e-11)
+    assert abs(with_[-1] - 8e-11) < 2e-12

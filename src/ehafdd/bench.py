@@ -36,6 +36,10 @@ Definitions
   decimated diagnosis table, with every feature that is on by default.
   ``pipeline_over_kernel`` = pipeline / kernel time; the rule: **a feature may be on by
   default only while this ratio stays within** :data:`PIPELINE_BUDGET` **(1.2, i.e. 20 %)**.
+* ``severity_us_per_step`` (the *severity row*): the streaming severity estimator and
+  prognosis (:class:`ehafdd.degradation.SeverityMonitor`) alone on the same data, in the
+  same rounds; ``pipeline_severity_us_per_step``: the pipeline with ``--severity``, and
+  ``pipeline_severity_over_kernel`` its ratio to the kernel, to which the same rule applies.
 
 The data are the built-in scenario ``test1`` (Table 6-5: +-106.81 rad/s steps,
 conditions 1..9) on the rig simulator, with the nine segments shortened to
@@ -77,6 +81,8 @@ __all__ = [
     "time_fast",
     "time_reference",
     "time_pipeline",
+    "time_severity",
+    "time_pipeline_severity",
     "bench_run",
     "FilterpyIMM",
     "time_filterpy",
@@ -258,6 +264,64 @@ def time_pipeline(
     return _timed(go)
 
 
+def time_severity(run: pd.DataFrame, params: Any = None, chunk_rows: int = PIPELINE_CHUNK) -> Timing:
+    """One run of the streaming severity estimator and prognosis alone over ``run``.
+
+    :class:`ehafdd.degradation.SeverityMonitor` fed ``chunk_rows``-row chunks (cut and
+    converted to arrays beforehand, not timed), with a decision column of the run's
+    condition labels so that the level-change re-openings are exercised.  ``mu`` is the
+    ``leakage_pct_ref`` column.
+
+    Parameters
+    ----------
+    run : pandas.DataFrame
+        Run table (``t, omega_cmd, position_m, delta_p_pa``, optional ``condition``).
+    params : EHAParams, optional
+    chunk_rows : int
+        Rows per chunk (the ``ehafdd monitor`` default).
+    """
+    from .degradation import SeverityMonitor
+
+    cols = [run[c].to_numpy(dtype=float) for c in ("t", "omega_cmd", "position_m", "delta_p_pa")]
+    dec = run["condition"].to_numpy() if "condition" in run.columns else np.ones(len(run), dtype=np.int64)
+    chunks = [([c[a : a + chunk_rows] for c in cols], dec[a : a + chunk_rows]) for a in range(0, len(run), chunk_rows)]
+    mon = SeverityMonitor(params)
+
+    def go() -> NDArray:
+        return np.concatenate([mon.update(*c, decision=d)[0].columns["leakage_pct_ref"] for c, d in chunks])
+
+    return _timed(go)
+
+
+def time_pipeline_severity(
+    strategy: str, run: pd.DataFrame, params: Any = None, chunk_rows: int = PIPELINE_CHUNK,
+    decimate: int = PIPELINE_DECIMATE,
+) -> Timing:  # fmt: skip
+    """The default pipeline of :func:`time_pipeline` with severity on (``ehafdd monitor --severity``).
+
+    Parameters
+    ----------
+    strategy : str
+    run : pandas.DataFrame
+        Run table (``t, omega_cmd, position_m, delta_p_pa``, optional ``condition``).
+    params : EHAParams, optional
+    chunk_rows : int
+        Rows per chunk (the ``ehafdd monitor`` default).
+    decimate : int
+        Keep every ``decimate``-th row (the ``ehafdd monitor`` default).
+    """
+    from .monitor import ConditionMonitor
+
+    chunks = [run.iloc[a : a + chunk_rows] for a in range(0, len(run), chunk_rows)]
+    mon = ConditionMonitor(strategy, params=params, decimate=decimate, severity=True)
+
+    def go() -> NDArray:
+        frames = [mon.process(c)[1] for c in chunks]
+        return np.concatenate([f["decision"].to_numpy(dtype=float) for f in frames])
+
+    return _timed(go)
+
+
 def time_reference(spec: Any, omega: NDArray, z: NDArray, interacting: bool = True) -> Timing:
     """One run of the NumPy reference over ``omega``/``z`` (use a short slice: ~1-5 ms per sample)."""
     from .imm import IMMRunner
@@ -415,6 +479,14 @@ class StrategyTiming:
     pipeline_cpu_us_per_step : float
     pipeline_over_kernel_cpu : float
         The same ratio in CPU time of this process (less sensitive to other load on the machine).
+    severity_us_per_step, severity_cpu_us_per_step : float
+        The severity row: the streaming severity estimator and prognosis alone
+        (:func:`time_severity`, the same data, the same rounds) [us per sample].
+    pipeline_severity_us_per_step, pipeline_severity_cpu_us_per_step : float
+        The pipeline with severity on (:func:`time_pipeline_severity`) [us per sample].
+    pipeline_severity_over_kernel, pipeline_severity_over_kernel_cpu : float
+        Pipeline-with-severity / kernel time (wall, CPU): severity may be on by default only
+        while this stays <= :data:`PIPELINE_BUDGET`.
     """
 
     strategy: str
@@ -434,6 +506,12 @@ class StrategyTiming:
     pipeline_over_kernel: float = float("nan")
     pipeline_cpu_us_per_step: float = float("nan")
     pipeline_over_kernel_cpu: float = float("nan")
+    severity_us_per_step: float = float("nan")
+    severity_cpu_us_per_step: float = float("nan")
+    pipeline_severity_us_per_step: float = float("nan")
+    pipeline_severity_cpu_us_per_step: float = float("nan")
+    pipeline_severity_over_kernel: float = float("nan")
+    pipeline_severity_over_kernel_cpu: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -531,11 +609,28 @@ class BenchResult:
             lines.append(f"{'':<14}{'pipeline':<10}{v.pipeline_us_per_step:>10.2f}{v.pipeline_realtime_factor:>10.1f}"
                          f"{v.pipeline_cpu_us_per_step:>10.2f}{v.pipeline_over_kernel:>9.2f}"
                          f"{v.pipeline_over_kernel_cpu:>11.2f}{flag}")  # fmt: skip
+            if np.isfinite(v.severity_us_per_step):
+                sev_rtf = self.sample_time_s / (v.severity_us_per_step * 1e-6)
+                lines.append(f"{'':<14}{'severity':<10}{v.severity_us_per_step:>10.2f}{sev_rtf:>10.1f}"
+                             f"{v.severity_cpu_us_per_step:>10.2f}"
+                             f"{v.severity_us_per_step / v.fast_us_per_step:>9.2f}"
+                             f"{v.severity_cpu_us_per_step / v.fast_cpu_us_per_step:>11.2f}")  # fmt: skip
+                flag = "" if not v.pipeline_severity_over_kernel > PIPELINE_BUDGET else "  OVER BUDGET"
+                ps_rtf = self.sample_time_s / (v.pipeline_severity_us_per_step * 1e-6)
+                lines.append(f"{'':<14}{'pipe+sev':<10}{v.pipeline_severity_us_per_step:>10.2f}{ps_rtf:>10.1f}"
+                             f"{v.pipeline_severity_cpu_us_per_step:>10.2f}{v.pipeline_severity_over_kernel:>9.2f}"
+                             f"{v.pipeline_severity_over_kernel_cpu:>11.2f}{flag}")  # fmt: skip
         lines.append(
             f"pipeline = the default diagnosis end to end (monitor defaults: chunks of {PIPELINE_CHUNK}, every "
             f"{PIPELINE_DECIMATE}th row kept; no file I/O); a feature may be on by default only while "
             f"pipeline/kernel <= {PIPELINE_BUDGET:g}"
         )
+        if any(np.isfinite(v.severity_us_per_step) for v in self.strategies.values()):
+            lines.append(
+                "severity = the streaming severity estimator and prognosis alone; pipe+sev = the pipeline with "
+                "--severity (severity may be on by default only while pipe+sev/kernel <= "
+                f"{PIPELINE_BUDGET:g})"
+            )
         lines.append("")
         if self.filterpy_us_per_step is not None:
             fp = self.filterpy_us_per_step
@@ -567,6 +662,7 @@ def run_benchmark(
     seed: int = 0,
     params: Any = None,
     progress: Callable[[str], None] | None = None,
+    severity: bool = True,
 ) -> BenchResult:
     """Time every strategy's reference and fast path, and the filterpy IMM, on the same data.
 
@@ -590,6 +686,9 @@ def run_benchmark(
     params : EHAParams, optional
     progress : callable, optional
         Called with a short message before each measurement.
+    severity : bool
+        Also time the severity row and the pipeline with severity on, interleaved in the
+        same rounds.
 
     Returns
     -------
@@ -643,6 +742,8 @@ def run_benchmark(
         first[st] = time_fast(specs.get(st, specs_fp), om, zs[st])
         if st in specs:
             time_pipeline(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], p)  # compile / load the caches
+            if severity:
+                time_pipeline_severity(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], p)
     for rnd in range(int(repeats)):
         say(f"round {rnd + 1}/{repeats}: fast path and pipeline {T} steps x {len(fast_names)}"
             + (f", reference {nref} steps, filterpy {nfp} steps" if rnd < slow_repeats else ""))  # fmt: skip
@@ -650,8 +751,12 @@ def run_benchmark(
             keep("fast:" + st, time_fast(specs.get(st, specs_fp), om, zs[st]), T)
             if st in specs:
                 keep("pipe:" + st, time_pipeline(st, run, p), T)
+                if severity:
+                    keep("pipesev:" + st, time_pipeline_severity(st, run, p), T)
             if rnd < slow_repeats and st in specs:
                 keep("ref:" + st, time_reference(specs[st], om[:nref], zs[st][:nref]), nref)
+        if severity:
+            keep("severity", time_severity(run, p), T)
         if use_fp and rnd < slow_repeats:
             assert specs_fp is not None
             keep("filterpy", time_filterpy(specs_fp, om[:nfp], zs[fp_name][:nfp]), nfp)
@@ -678,6 +783,17 @@ def run_benchmark(
             pipeline_cpu_us_per_step=best["pipe:" + st][1] * 1e6,
             pipeline_over_kernel_cpu=best["pipe:" + st][1] / best["fast:" + st][1],
         )
+        if severity:
+            ps = best["pipesev:" + st]
+            out[st] = dataclasses.replace(
+                out[st],
+                severity_us_per_step=best["severity"][0] * 1e6,
+                severity_cpu_us_per_step=best["severity"][1] * 1e6,
+                pipeline_severity_us_per_step=ps[0] * 1e6,
+                pipeline_severity_cpu_us_per_step=ps[1] * 1e6,
+                pipeline_severity_over_kernel=ps[0] / best["fast:" + st][0],
+                pipeline_severity_over_kernel_cpu=ps[1] / best["fast:" + st][1],
+            )
     fp_us = fp_cpu = fp_speed = fp_diff = fp_exact = None
     if use_fp:
         assert specs_fp is not None

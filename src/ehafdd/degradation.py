@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from ._atomic import save_figure
 from .errors import EhafddError
 from .params import EHAParams
 from .plant import rig_steady_state, simulate
@@ -123,7 +124,7 @@ class SeverityTest3:
         ax.legend(loc="upper left", fontsize=8)
         ax.grid(alpha=0.3, axis="y")
         if path is not None:
-            fig.savefig(path, dpi=120)
+            save_figure(fig, path, dpi=120)
         return ax
 
 
@@ -291,7 +292,7 @@ class GrowthRun:
         a0.grid(alpha=0.3)
         self.track.plot(ax=a1, true_eol_s=self.true_eol_s)
         if path is not None:
-            fig.savefig(path, dpi=120)
+            save_figure(fig, path, dpi=120)
         return ax
 
 
@@ -485,6 +486,8 @@ class SeverityMonitor:
         if not (np.isfinite(report_every_s) and report_every_s > 0):
             raise EhafddError(f"report_every_s must be > 0, got {report_every_s!r}")
         self.estimator = SeverityEstimator(params, severity_settings)
+        self.params = params
+        self._last_decision: int | None = None
         self.thresholds = thr
         det = {k: GROWTH_THRESHOLDS[k]["detection_level"] * thr[k] / GROWTH_THRESHOLDS[k]["threshold"] for k in thr}
         self.trackers = {
@@ -498,7 +501,7 @@ class SeverityMonitor:
         self.events: list[PrognosisEvent] = []
 
     def update(
-        self, t: Any, omega: Any, position_m: Any, delta_p_pa: Any
+        self, t: Any, omega: Any, position_m: Any, delta_p_pa: Any, decision: Any = None
     ) -> tuple[SeverityResult, list[PrognosisEvent]]:
         """Process one chunk; returns its severity columns and the new prognosis events.
 
@@ -506,10 +509,19 @@ class SeverityMonitor:
         ----------
         t, omega, position_m, delta_p_pa : array_like
             As :meth:`ehafdd.severity.SeverityEstimator.update`.
+        decision : array_like of int, optional
+            The diagnosis decision per sample: where it changes the leakage (friction) level,
+            the leakage (friction) filter re-opens its variance, so the severity follows a
+            confirmed change at once (:func:`ehafdd.severity.level_changes`; the same
+            whatever the chunking).
         """
         from .prognosis import format_prognosis
+        from .severity import level_changes
 
-        res = self.estimator.update(t, omega, position_m, delta_p_pa)
+        reopen = None
+        if decision is not None:
+            reopen, self._last_decision = level_changes(decision, self.params, self._last_decision)
+        res = self.estimator.update(t, omega, position_m, delta_p_pa, reopen=reopen)
         new: list[PrognosisEvent] = []
         tt = res.time_s
         if tt.size == 0:

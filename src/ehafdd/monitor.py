@@ -250,6 +250,7 @@ class ConditionMonitor:
                 chunk["omega_cmd"].to_numpy(dtype=float),
                 chunk["position_m"].to_numpy(dtype=float),
                 chunk["delta_p_pa"].to_numpy(dtype=float),
+                decision=dec,
             )
             for name, values in sev.columns.items():
                 table[name] = values[keep]

@@ -49,6 +49,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
+from ._atomic import save_figure
 from .errors import EhafddError, ParameterError
 
 __all__ = [
@@ -482,7 +483,7 @@ class PrognosisTrack:
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
         if path is not None:
-            fig.savefig(path, dpi=120)
+            save_figure(fig, path, dpi=120)
         return ax
 
 

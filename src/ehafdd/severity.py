@@ -62,6 +62,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
+from ._atomic import save_figure
 from .errors import EhafddError, ParameterError
 from .params import EHAParams, default_params
 
@@ -73,6 +74,9 @@ __all__ = [
     "SeverityResult",
     "estimate_severity",
     "steady_velocity",
+    "level_changes",
+    "REOPEN_LEAKAGE",
+    "REOPEN_FRICTION",
 ]
 
 #: Output columns of the severity estimate (a contract: checks read these names).
@@ -84,6 +88,11 @@ SEVERITY_COLUMNS = (
     "friction_force_n",
     "friction_force_sd_n",
 )
+
+#: Bit of the ``reopen`` mask that re-opens the leakage filter.
+REOPEN_LEAKAGE = 1
+#: Bit of the ``reopen`` mask that re-opens the friction filter.
+REOPEN_FRICTION = 2
 
 #: Reference pump speed of Table 4-1 (900 RPM) [rad/s].
 REFERENCE_SPEED_RAD_S = 94.25
@@ -353,6 +362,7 @@ class _Carry:
     tail_omega: NDArray[np.float64]
     tail_x: NDArray[np.float64]
     tail_dp: NDArray[np.float64]
+    tail_reopen: NDArray[np.int8] = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
     last_omega: float = np.nan
     last_step_t: float = -np.inf
     last_t: float = -np.inf
@@ -448,7 +458,7 @@ class SeverityResult:
             a1.legend(loc="upper left", fontsize=8)
             a1.grid(alpha=0.3)
         if path is not None:
-            fig.savefig(path, dpi=120)
+            save_figure(fig, path, dpi=120)
         return ax
 
 
@@ -530,7 +540,14 @@ class SeverityEstimator:
         ends = (np.arange(nb) + 1) * n - 1
         return ends, stats
 
-    def update(self, t: ArrayLike, omega: ArrayLike, position_m: ArrayLike, delta_p_pa: ArrayLike) -> SeverityResult:
+    def update(
+        self,
+        t: ArrayLike,
+        omega: ArrayLike,
+        position_m: ArrayLike,
+        delta_p_pa: ArrayLike,
+        reopen: ArrayLike | None = None,
+    ) -> SeverityResult:
         """Process one chunk of samples.
 
         Parameters
@@ -543,6 +560,11 @@ class SeverityEstimator:
             Measured piston position [m] (NaN = missing).
         delta_p_pa : array_like
             Measured differential pressure [Pa] (NaN = missing).
+        reopen : array_like of int, optional
+            Per sample, which filters to re-open there (bit mask: :data:`REOPEN_LEAKAGE`,
+            :data:`REOPEN_FRICTION`), e.g. where the diagnosis confirmed a change of the
+            leakage or friction level (:func:`level_changes`).  The re-opening acts on the
+            block that contains the sample, so the result does not depend on the chunking.
 
         Returns
         -------
@@ -556,13 +578,23 @@ class SeverityEstimator:
             raise EhafddError(f"t, omega, position_m and delta_p_pa must have one length, got {sorted(sizes)}")
         c = self._carry
         n_new = arrays[0].size
+        if reopen is None:
+            flags = np.zeros(n_new, dtype=np.int8)
+        else:
+            flags = np.asarray(reopen).ravel().astype(np.int8)
+            if flags.size != n_new:
+                raise EhafddError(f"reopen must have one entry per sample ({n_new}), got {flags.size}")
         tt, om, xx, pp = (
             np.concatenate([old, new])
             for old, new in zip((c.tail_t, c.tail_omega, c.tail_x, c.tail_dp), arrays, strict=True)
         )
+        rr = np.concatenate([c.tail_reopen, flags])
         n_tail = c.tail_t.size
         ends, st = self._blocks(tt, om, xx, pp)
         nb = ends.size
+        if nb:
+            n_blk = int(c.block_n or 1)
+            st["reopen"] = np.bitwise_or.reduce(rr[: nb * n_blk].reshape(nb, n_blk), axis=1).astype(np.float64)
         block_out = np.full((nb, len(SEVERITY_COLUMNS)), np.nan)
         g_out = np.full(nb, np.nan)
         s_out = np.full(nb, np.nan)
@@ -580,6 +612,7 @@ class SeverityEstimator:
             c.hold_s = float(s_out[-1])
         used = ends[-1] + 1 if nb else 0
         c.tail_t, c.tail_omega, c.tail_x, c.tail_dp = tt[used:], om[used:], xx[used:], pp[used:]
+        c.tail_reopen = rr[used:]
         cols = {k: out[:, i] for i, k in enumerate(SEVERITY_COLUMNS)}
         return SeverityResult(
             time_s=arrays[0],
@@ -589,12 +622,23 @@ class SeverityEstimator:
             used_blocks={"leakage": c.n_used_leak, "friction": c.n_used_fric},
         )
 
-    def notify_change(self) -> None:
-        """Re-open both filters' covariances (call when the IMM decision changes condition)."""
+    def notify_change(self, which: int = REOPEN_LEAKAGE | REOPEN_FRICTION) -> None:
+        """Re-open filter covariances now (between chunks).
+
+        For a re-opening at a given sample, independent of the chunking, pass ``reopen`` to
+        :meth:`update` instead.
+
+        Parameters
+        ----------
+        which : int
+            Bit mask of :data:`REOPEN_LEAKAGE` and :data:`REOPEN_FRICTION` (default both).
+        """
         s = self.settings
         c = self._carry
-        c.leak = _FilterState(c.leak.mean, max(c.leak.var, s.leakage_prior_sd**2))
-        c.fric = _FilterState(c.fric.mean, max(c.fric.var, s.friction_prior_sd**2))
+        if which & REOPEN_LEAKAGE:
+            c.leak = _FilterState(c.leak.mean, max(c.leak.var, s.leakage_prior_sd**2))
+        if which & REOPEN_FRICTION:
+            c.fric = _FilterState(c.fric.mean, max(c.fric.var, s.friction_prior_sd**2))
 
     # ------------------------------------------------------------------ filters
     def _filter_blocks(self, st: Mapping[str, NDArray], out: NDArray, g_out: NDArray, s_out: NDArray) -> None:
@@ -631,7 +675,9 @@ class SeverityEstimator:
         q_fric = s.friction_random_walk**2 * np.maximum(np.nan_to_num(block_dt), 0.0)
         init = np.array([c.leak.mean, c.leak.var, c.leak.run, c.fric.mean, c.fric.var, c.fric.run], dtype=float)
         tuning = np.array([s.change_sigma, s.change_blocks, s.leakage_prior_sd**2, s.friction_prior_sd**2], dtype=float)
+        reopen = st["reopen"] if "reopen" in st else np.zeros(nb)
         gs, gvs, ss, svs, final, used = _recursion(
+            reopen,
             ok,
             leak_y,
             leak_r,
@@ -744,6 +790,7 @@ def _block_stats_py(
 
 
 def _recursion_py(
+    reopen: NDArray,
     ok: NDArray,
     leak_y: NDArray,
     leak_r: NDArray,
@@ -761,6 +808,8 @@ def _recursion_py(
     """The two scalar random-walk Kalman filters over the blocks (Joseph-form variance update).
 
     Plain scalar arithmetic so that numba compiles this very function for the fast path.
+    ``reopen[k]`` (bit mask 1 leakage, 2 friction) re-opens a filter's variance to its prior
+    before block k.
     """
     nb = ok.shape[0]
     gs = np.empty(nb)
@@ -773,6 +822,13 @@ def _recursion_py(
     used_l = 0
     used_f = 0
     for k in range(nb):
+        flag = int(reopen[k])
+        if flag & 1:
+            gv = max(gv, g_prior)
+            grun = 0.0
+        if flag & 2:
+            sv = max(sv, s_prior)
+            srun = 0.0
         gv += q_leak[k]
         sv += q_fric[k]
         if ok[k]:
@@ -829,6 +885,53 @@ def _recursion_py(
 #: The fast path: numba compiles the very same functions.
 _recursion = numba.njit(cache=True)(_recursion_py)
 _block_stats = numba.njit(cache=True)(_block_stats_py)
+
+
+def level_changes(
+    decision: ArrayLike, params: EHAParams | None = None, previous: int | None = None
+) -> tuple[NDArray[np.int8], int | None]:
+    """Where a decision sequence changes its leakage or friction level: the ``reopen`` mask.
+
+    Decisions that are not a condition of the parameter set (undetermined, lost likelihood)
+    are skipped: the last valid decision is held across them.  A change between two valid
+    decisions sets :data:`REOPEN_LEAKAGE` when their leakage valve settings differ and
+    :data:`REOPEN_FRICTION` when their friction valve settings differ.
+
+    Parameters
+    ----------
+    decision : array_like of int
+        Decided condition number per sample.
+    params : EHAParams, optional
+        Parameter set whose conditions define the levels (default: the packaged one).
+    previous : int, optional
+        Last valid decision before this sequence (streaming: the value returned for the
+        previous chunk).
+
+    Returns
+    -------
+    mask : ndarray of int8
+        Per-sample bit mask for :meth:`SeverityEstimator.update`.
+    last : int or None
+        Last valid decision (pass as ``previous`` with the next chunk).
+    """
+    p = default_params() if params is None else params
+    d = np.asarray(decision).ravel().astype(np.int64)
+    numbers = np.array([c.number for c in p.conditions], dtype=np.int64)
+    volts = np.array([p.condition(int(n)).valve_volts for n in numbers], dtype=float)
+    valid = np.isin(d, numbers)
+    idx = np.maximum.accumulate(np.where(valid, np.arange(d.size), -1)) if d.size else np.empty(0, np.int64)
+    prev_code = -1 if previous is None else int(previous)
+    held = np.where(idx >= 0, d[np.maximum(idx, 0)], prev_code)
+    before = np.concatenate([[prev_code], held[:-1]]) if d.size else held
+    changed = valid & (before != held) & np.isin(before, numbers)
+    mask = np.zeros(d.size, dtype=np.int8)
+    if changed.any():
+        lut = {int(n): v for n, v in zip(numbers, volts, strict=True)}
+        for k in np.flatnonzero(changed):
+            a, b = lut[int(before[k])], lut[int(held[k])]
+            mask[k] = (REOPEN_LEAKAGE if a[0] != b[0] else 0) | (REOPEN_FRICTION if a[1] != b[1] else 0)
+    last = int(held[-1]) if d.size and held[-1] in numbers else (None if previous is None else int(previous))
+    return mask, last
 
 
 def estimate_severity(

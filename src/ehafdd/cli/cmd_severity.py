@@ -109,7 +109,9 @@ def run(args: argparse.Namespace) -> int:
     ev = evaluate_growth(cases, params=params, progress=progress)
     df = ev.to_pandas()
     if out is not None:
-        df.to_csv(out / "scores.csv", index=False)
+        from .._atomic import atomic_write_text
+
+        atomic_write_text(out / "scores.csv", df.to_csv(index=False))
         for r in ev.runs:
             r.plot(path=str(out / f"{r.case.name}.png"))
     if args.json:
