@@ -288,7 +288,9 @@ def time_severity(run: pd.DataFrame, params: Any = None, chunk_rows: int = PIPEL
     mon = SeverityMonitor(params)
 
     def go() -> NDArray:
-        return np.concatenate([mon.update(*c, decision=d)[0].columns["leakage_pct_ref"] for c, d in chunks])
+        return np.concatenate(
+            [mon.update(c[0], c[1], c[2], c[3], decision=d)[0].columns["leakage_pct_ref"] for c, d in chunks]
+        )
 
     return _timed(go)
 

@@ -318,7 +318,7 @@ def _severity(df: pd.DataFrame, params: Any, thresholds: dict[str, float], table
     mon = SeverityMonitor(params, thresholds=thresholds)
     cols = [df[c].to_numpy(dtype=float) for c in ("t", "omega_cmd", "position_m", "delta_p_pa")]
     decision = table["decision"].to_numpy() if "decision" in table.columns else None
-    sev, events = mon.update(*cols, decision=decision)
+    sev, events = mon.update(cols[0], cols[1], cols[2], cols[3], decision=decision)
     for name, col in sev.columns.items():
         table[name] = col
     last: dict[str, Any] = {"leakage": None, "friction": None}
