@@ -12,7 +12,7 @@ The checks, in order (see ``docs/data-formats.md``):
 4. the channel rule of :mod:`ehafdd.channels`: refuse only what no working sensor can
    produce (beyond the sensors' full scale, the motor's range or the stroke limit);
    position span and sample-to-sample jumps within the stroke limit; condition labels
-   integers 1..n_conditions;
+   integers 1..n_conditions, or 0 / -1 for samples that are not scored;
 5. long enough (:func:`min_filter_samples`, :func:`min_diagnosis_samples`).
 
 State is carried from chunk to chunk (:class:`Validator`), so a file read in chunks is
@@ -345,12 +345,14 @@ class Validator:
         self._check_ranges(out, row0)
         if "condition" in out:
             c = out["condition"]
-            bad = (c != np.round(c)) | (c < 1) | (c > self.limits.n_conditions)
+            # 0: a valve setting that is none of the conditions; -1: a disturbance outside them
+            bad = (c != np.round(c)) | (c < -1) | (c > self.limits.n_conditions)
             if bad.any():
                 i = int(np.argmax(bad))
                 raise self.fail(
                     "condition",
-                    f"label {c[i]:g} is not an integer 1..{self.limits.n_conditions} at {_fmt_row(row0 + i)}",
+                    f"label {c[i]:g} is not an integer 1..{self.limits.n_conditions} (or 0 / -1 for unscored samples) "
+                    f"at {_fmt_row(row0 + i)}",
                 )
             out["condition"] = c.astype(np.int64)
         st.rows += n

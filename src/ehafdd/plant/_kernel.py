@@ -15,6 +15,12 @@ second order for any matrix J (a W-method) and L-stable, so the stiff pressure,
 check-valve, relief and Coulomb (tanh) modes are damped without tiny steps.  J is a
 forward-difference Jacobian formed once per output sample; inputs are held over the
 sample (zero-order hold, as the rig's 10 kHz controller).
+
+Disturbances outside the nine conditions (:data:`DIST_COLUMNS`, one row per sample, held
+like the inputs) enter additively: an external force on the piston, a leak from each
+chamber to the accumulator (tank) circuit, and the entrained-air fraction of the chamber
+modulus law.  Without them (an empty disturbance array, the default) every term is zero
+and the integration is bit-identical to the undisturbed kernel.
 """
 
 from __future__ import annotations
@@ -136,6 +142,14 @@ N_STATE = 7
 OUT_COLUMNS = ("x", "v", "acc", "p_a", "p_b", "omega_m", "q_leak", "q_relief", "f_friction", "end_stop")
 N_OUT = len(OUT_COLUMNS)
 #: Jacobian finite-difference scales per state
+#: per-sample disturbance inputs of :func:`integrate`: external force on the piston [N]
+#: (positive in +x), laminar [m^3/(s Pa)] and orifice [m^3/(s Pa^0.5)] conductances of an
+#: external leak from chamber a and from chamber b to the accumulator circuit at P_r, and
+#: the entrained-air fraction used instead of ``air_fraction`` (negative: the rig's own)
+DIST_COLUMNS = ("force_n", "leak_a_laminar", "leak_a_orifice", "leak_b_laminar", "leak_b_orifice", "air_fraction")
+N_DIST = len(DIST_COLUMNS)
+#: disturbance row meaning "none"
+NO_DISTURBANCE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 _SCALE = np.array([1e-2, 1e-2, 1e5, 1e5, 10.0, 1e3, 1e5])
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 
@@ -311,8 +325,17 @@ def motor_command(omega_cmd: float, p: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def rhs(y: np.ndarray, wc: float, vl: float, vf: float, p: np.ndarray, dy: np.ndarray) -> None:
-    """dy/dt of the rig state y = [x, v, Pa, Pb, omega_m, domega_m, dP_x] (written into dy)."""
+def external_leak_flow(pc: float, g_lam: float, k_orf: float, p: np.ndarray) -> float:
+    """External leak from a chamber at gauge pressure pc to the accumulator circuit [m^3/s]:
+    laminar ``g_lam (pc - P_r)`` plus orifice ``k_orf sq(pc - P_r)``."""
+    d = pc - p[_PR]
+    return g_lam * d + k_orf * sq(d, p[_PT])
+
+
+@njit(cache=True)
+def rhs(y: np.ndarray, wc: float, vl: float, vf: float, p: np.ndarray, dy: np.ndarray, d: np.ndarray) -> None:
+    """dy/dt of the rig state y = [x, v, Pa, Pb, omega_m, domega_m, dP_x] (written into dy)
+    under the disturbance row d (:data:`DIST_COLUMNS`; ``p`` already holds its air fraction)."""
     x = y[0]
     v = y[1]
     pa = y[2]
@@ -342,9 +365,11 @@ def rhs(y: np.ndarray, wc: float, vl: float, vf: float, p: np.ndarray, dy: np.nd
         ff = friction_force(v, vf, p)
         dy[6] = 0.0
     dy[0] = v
-    dy[1] = (A * dp - ff + end_stop_force(x, v, p)) / p[_M]
-    dy[2] = effective_bulk_modulus(pa, p) / va * (q_pump - q_x - q_cda + q_cva - A * v - q_l - q_r)
-    dy[3] = effective_bulk_modulus(pb, p) / vb * (-q_pump + q_x - q_cdb + q_cvb + A * v + q_l + q_r)
+    q_ea = external_leak_flow(pa, d[1], d[2], p) if d[1] != 0.0 or d[2] != 0.0 else 0.0
+    q_eb = external_leak_flow(pb, d[3], d[4], p) if d[3] != 0.0 or d[4] != 0.0 else 0.0
+    dy[1] = (A * dp - ff + end_stop_force(x, v, p) + d[0]) / p[_M]
+    dy[2] = effective_bulk_modulus(pa, p) / va * (q_pump - q_x - q_cda + q_cva - A * v - q_l - q_r - q_ea)
+    dy[3] = effective_bulk_modulus(pb, p) / vb * (-q_pump + q_x - q_cdb + q_cvb + A * v + q_l + q_r - q_eb)
     dy[4] = dwm
     dy[5] = wn * wn * (motor_command(wc, p) - wm) - 2.0 * p[_ZETA] * wn * dwm
 
@@ -397,8 +422,10 @@ def _solve(lu: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def _outputs(y: np.ndarray, wc: float, vl: float, vf: float, p: np.ndarray, f0: np.ndarray, row: np.ndarray) -> None:
-    rhs(y, wc, vl, vf, p, f0)
+def _outputs(
+    y: np.ndarray, wc: float, vl: float, vf: float, p: np.ndarray, f0: np.ndarray, row: np.ndarray, d: np.ndarray
+) -> None:
+    rhs(y, wc, vl, vf, p, f0, d)
     dp = y[2] - y[3]
     row[0] = y[0]
     row[1] = y[1]
@@ -425,10 +452,17 @@ def integrate(
     dt: float,
     n_sub: int,
     out: np.ndarray,
+    dist: np.ndarray,
 ) -> None:
     """Integrate over the samples of the inputs; ``out[k]`` holds the outputs at sample k
-    (before the step to k+1); ``y`` is advanced in place to the state after the last step."""
+    (before the step to k+1); ``y`` is advanced in place to the state after the last step.
+
+    ``dist`` holds one :data:`DIST_COLUMNS` row per sample, or no rows for none (every
+    disturbance term zero: the undisturbed rig, bit for bit)."""
     n = omega_cmd.shape[0]
+    has_dist = dist.shape[0] > 0
+    drow = NO_DISTURBANCE.copy()
+    pk = p.copy()
     ns = N_STATE
     h = dt / n_sub
     f0 = np.empty(ns)
@@ -442,7 +476,11 @@ def integrate(
         wc = omega_cmd[k]
         vl = leak_volts[k]
         vf = friction_volts[k]
-        _outputs(y, wc, vl, vf, p, f0, out[k])
+        if has_dist:
+            for i in range(N_DIST):
+                drow[i] = dist[k, i]
+            pk[_AIR] = drow[5] if drow[5] >= 0.0 else p[_AIR]
+        _outputs(y, wc, vl, vf, pk, f0, out[k], drow)
         # forward-difference Jacobian at the sample start, W = I - gamma h J
         for j in range(ns):
             if j == 6 and p[_BX] <= 0.0:
@@ -455,20 +493,20 @@ def integrate(
             for i in range(ns):
                 yt[i] = y[i]
             yt[j] += d
-            rhs(yt, wc, vl, vf, p, f1)
+            rhs(yt, wc, vl, vf, pk, f1, drow)
             for i in range(ns):
                 w[i, j] = -GAMMA * h * (f1[i] - f0[i]) / d
             w[j, j] += 1.0
         _lu(w, piv)
         for s in range(n_sub):
             if s > 0:
-                rhs(y, wc, vl, vf, p, f0)
+                rhs(y, wc, vl, vf, pk, f0, drow)
             for i in range(ns):
                 k1[i] = f0[i]
             _solve(w, piv, k1)
             for i in range(ns):
                 yt[i] = y[i] + h * k1[i]
-            rhs(yt, wc, vl, vf, p, f1)
+            rhs(yt, wc, vl, vf, pk, f1, drow)
             for i in range(ns):
                 k2[i] = f1[i] - 2.0 * k1[i]
             _solve(w, piv, k2)

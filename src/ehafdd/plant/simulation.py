@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from ..errors import ParameterError, ScenarioError
 from ..params import EHAParams, default_params, unpack_mode
 from ..scenarios import Scenario, load_scenario, scenario_from_dict
-from ._kernel import N_OUT, N_STATE, integrate
+from ._kernel import N_DIST, N_OUT, N_STATE, integrate
 from .rig import RigParams, check_rig_matches, rig_from_params, rig_params_from_dict
 from .sensors import SensorParams, SensorStream
 
@@ -346,6 +346,11 @@ def iter_simulate(
         injector = SensorFaultInjector(sc.sensor_faults, sens, seed, dt)
     if plant == "lumped":
         _check_lumped_segments(sc, pars)
+        if sc.disturbances:
+            raise ScenarioError(
+                f"{sc.source or sc.name}: disturbance: the lumped plant has no disturbance inputs; use plant='rig'"
+            )
+    no_dist = np.empty((0, N_DIST))
     y = np.zeros(N_STATE)
     y[0] = float(initial_position_m)
     y[2] = y[3] = rigp.accumulator_pressure
@@ -365,9 +370,15 @@ def iter_simulate(
             cond = sc.condition_labels(pars, start=lo, stop=hi)
             if plant == "rig":
                 out = np.empty((hi - lo, N_OUT))
+                dist = no_dist
+                if sc.disturbances:
+                    from ..scenarios.disturbances import disturbance_rows
+
+                    dist = disturbance_rows(sc.disturbances, t)
                 for a in range(0, hi - lo, _INTEGRATE_CHUNK):
                     b = min(hi - lo, a + _INTEGRATE_CHUNK)
-                    integrate(y, omega[a:b], leak[a:b], fric[a:b], pvec, dt, int(n_substeps), out[a:b])
+                    da = dist[a:b] if dist.shape[0] else no_dist
+                    integrate(y, omega[a:b], leak[a:b], fric[a:b], pvec, dt, int(n_substeps), out[a:b], da)
                     if bar is not None:
                         bar.update(b - a)
                 if not np.all(np.isfinite(out)):

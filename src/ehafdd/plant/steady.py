@@ -9,6 +9,7 @@ from scipy.optimize import brentq
 from ._kernel import (
     check_flow,
     crossport_flow,
+    external_leak_flow,
     friction_force,
     leak_flow,
     motor_command,
@@ -35,7 +36,7 @@ class RigSteadyState:
         A v.
     crossport_flow_m3_s, leak_valve_flow_m3_s, relief_flow_m3_s : float
     case_drain_net_m3_s : float
-        Case drain out of chamber a minus make-up flow into it.
+        Case drain out of chamber a minus make-up flow into it (plus its external leak, if any).
     friction_force_n : float
     mass_balance_residual : float
         (pump flow - piston flow - all leak flows of chamber a) / pump flow.
@@ -63,13 +64,24 @@ class RigSteadyState:
         return asdict(self)
 
 
-def _pb_floor(dp: float, p, rig: RigParams) -> float:  # noqa: ANN001
-    """Low-side pressure where case drain and make-up flows of both chambers balance."""
+def _pb_floor(
+    dp: float,
+    p,  # noqa: ANN001
+    rig: RigParams,
+    leak_a: tuple[float, float] = (0.0, 0.0),
+    leak_b: tuple[float, float] = (0.0, 0.0),
+) -> float:
+    """Low-side pressure where case drain, external leaks and make-up flows of both chambers balance."""
     cep, pr = rig.case_drain, rig.accumulator_pressure
 
     def g(pb: float) -> float:
         pa = pb + dp
-        return -cep * (pa - pr) - cep * (pb - pr) + check_flow(pa, p) + check_flow(pb, p)
+        r = -cep * (pa - pr) - cep * (pb - pr) + check_flow(pa, p) + check_flow(pb, p)
+        if leak_a[0] or leak_a[1]:
+            r -= external_leak_flow(pa, leak_a[0], leak_a[1], p)
+        if leak_b[0] or leak_b[1]:
+            r -= external_leak_flow(pb, leak_b[0], leak_b[1], p)
+        return r
 
     lo, hi = pr - abs(dp) - 1e7, pr + abs(dp) + 1e7
     return brentq(g, lo, hi, xtol=1e-9, rtol=1e-15, maxiter=500)
@@ -80,13 +92,19 @@ def rig_steady_state(
     leak_volts: float = 10.0,
     friction_volts: float = 0.0,
     rig: RigParams | None = None,
+    *,
+    load_n: float = 0.0,
+    leak_a: tuple[float, float] = (0.0, 0.0),
+    leak_b: tuple[float, float] = (0.0, 0.0),
 ) -> RigSteadyState:
     """Steady velocity and pressures of the rig at a constant pump-speed command.
 
-    Solves the force balance A dP = F_f(v), the make-up balance of the two chambers
-    (which fixes the low side at the 40 psi floor) and the flow balance of chamber a,
-    ``Dp omega = A v + Q_xp + Q_L + Q_rv + (case drain - make-up)``, by nested bracketing
-    (both residuals are monotone), to round-off.
+    Solves the force balance A dP = F_f(v) - F_load, the make-up balance of the two
+    chambers (which fixes the low side at the 40 psi floor) and the flow balance of
+    chamber a, ``Dp omega = A v + Q_xp + Q_L + Q_rv + (case drain - make-up) + Q_ext,a``,
+    by nested bracketing (both residuals are monotone), to round-off.  ``load_n`` and the
+    external leaks are the steady forms of the ``[[disturbance]]`` inputs of the simulator
+    (:mod:`ehafdd.scenarios.disturbances`); all zero: the undisturbed rig.
 
     Parameters
     ----------
@@ -95,6 +113,12 @@ def rig_steady_state(
     leak_volts, friction_volts : float
         Valve commands [V] (leakage 10 V = closed; friction 0 V = open).
     rig : RigParams, optional
+        Rig constants (default: the calibrated rig).
+    load_n : float
+        External force on the piston [N], positive in +x.
+    leak_a, leak_b : tuple of float
+        (laminar [m^3/(s Pa)], orifice [m^3/(s Pa^0.5)]) conductances of an external leak
+        from chamber a / b to the accumulator circuit.
 
     Examples
     --------
@@ -111,13 +135,15 @@ def rig_steady_state(
 
     def parts(v: float) -> tuple[float, ...]:
         ff = friction_force(v, friction_volts, p)
-        dp = ff / A
-        pb = _pb_floor(dp, p, rig)
+        dp = (ff - load_n) / A if load_n else ff / A
+        pb = _pb_floor(dp, p, rig, leak_a, leak_b)
         pa = pb + dp
         qx = crossport_flow(dp, p)
         ql = leak_flow(dp, leak_volts, p)
         qr = relief_flow(dp, p)
         qcd = cep * (pa - pr) - check_flow(pa, p)
+        if leak_a[0] or leak_a[1]:
+            qcd += external_leak_flow(pa, leak_a[0], leak_a[1], p)
         return ff, dp, pa, pb, qx, ql, qr, qcd
 
     def resid(v: float) -> float:

@@ -64,6 +64,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError, ScenarioError
+from .disturbances import UNKNOWN_CONDITION, Disturbance, disturbance_active, parse_disturbances
 from .faults import SensorFault, parse_sensor_faults
 
 __all__ = [
@@ -254,6 +255,9 @@ class Scenario:
         Optional ``[rig]`` overrides of :class:`ehafdd.plant.RigParams` fields.
     sensor_faults : tuple of SensorFault
         Injected sensor faults (``[[sensor_fault]]`` tables, :mod:`ehafdd.scenarios.faults`).
+    disturbances : tuple of Disturbance
+        Actuator disturbances outside the nine conditions (``[[disturbance]]`` tables,
+        :mod:`ehafdd.scenarios.disturbances`); their samples are labelled condition -1.
     """
 
     name: str
@@ -264,10 +268,14 @@ class Scenario:
     source: str = ""
     rig: Mapping[str, Any] = field(default_factory=dict)
     sensor_faults: tuple[SensorFault, ...] = ()
+    disturbances: tuple[Disturbance, ...] = ()
 
     def __post_init__(self) -> None:
         src = self.source or "Scenario"
         object.__setattr__(self, "sensor_faults", tuple(self.sensor_faults))
+        object.__setattr__(self, "disturbances", tuple(self.disturbances))
+        if not all(isinstance(d, Disturbance) for d in self.disturbances):
+            raise ScenarioError(f"{src}: disturbance: need a sequence of Disturbance")
         if not isinstance(self.input, InputProfile):
             raise ScenarioError(f"{src}: input: must be an InputProfile, got {type(self.input).__name__}")
         segs = tuple(self.segments) if isinstance(self.segments, Sequence) else ()
@@ -354,7 +362,8 @@ class Scenario:
         self, params: Any = None, tol: float = 1e-9, start: int = 0, stop: int | None = None
     ) -> NDArray[np.int64]:
         """True condition per sample (``start..stop-1``, default all): the Table 6-4 number
-        where both valves sit at a named Table 4-3 setting, else 0.
+        where both valves sit at a named Table 4-3 setting, else 0; -1 where a
+        ``[[disturbance]]`` acts (a condition outside the nine).
 
         Parameters
         ----------
@@ -373,6 +382,8 @@ class Scenario:
         for c in p.conditions:
             lv, fv = c.valve_volts
             out[(np.abs(leak - lv) <= tol) & (np.abs(fric - fv) <= tol)] = c.number
+        if self.disturbances:
+            out[disturbance_active(self.disturbances, self.time(start, stop))] = UNKNOWN_CONDITION
         return out
 
     def replace(self, **changes: Any) -> Scenario:
@@ -562,7 +573,8 @@ def scenario_from_dict(
     ----------
     data : mapping
         Tables ``scenario`` (optional), ``input``, ``segment`` (array), ``rig`` (optional) and
-        ``sensor_fault`` (optional array, :mod:`ehafdd.scenarios.faults`).
+        ``sensor_fault`` (optional array, :mod:`ehafdd.scenarios.faults`) and ``disturbance``
+        (optional array, :mod:`ehafdd.scenarios.disturbances`).
     source : str
         Name used in error messages.
     base : Path, optional
@@ -570,7 +582,7 @@ def scenario_from_dict(
     params : EHAParams, optional
         Parameter set whose Table 4-3 valve voltages resolve ``condition`` (defaults: thesis).
     """
-    _check_keys(source, "", data, {"scenario", "input", "segment", "rig", "sensor_fault"})
+    _check_keys(source, "", data, {"scenario", "input", "segment", "rig", "sensor_fault", "disturbance"})
     meta = data.get("scenario", {})
     if not isinstance(meta, Mapping):
         raise ScenarioError(f"{source}: scenario: must be a table")
@@ -605,6 +617,7 @@ def scenario_from_dict(
         source=source,
         rig=dict(rig),
         sensor_faults=parse_sensor_faults(source, data.get("sensor_fault")),
+        disturbances=parse_disturbances(source, data.get("disturbance")),
     )
     if sc.n_samples < 3:
         raise ScenarioError(f"{source}: segment: total duration {sc.duration_s:g} s gives fewer than 3 samples")
