@@ -103,7 +103,6 @@ def test_load_steady_state_matches_the_algebraic_solver(clean, force):
     balance; dP moves by -F/A (plus the friction change), v only through the leakage slope."""
     r = _sim([{"kind": "load", "start_s": 0.0, "value": force}])
     ss = rig_steady_state(SPEED, 10.0, 0.0, load_n=force)
-    ss0 = rig_steady_state(SPEED, 10.0, 0.0)
     v, dp = r.velocity_m_s[-1], r.delta_p_true_pa[-1]
     assert v == pytest.approx(ss.velocity_m_s, rel=1e-6)
     assert dp == pytest.approx(ss.delta_p_pa, rel=1e-6)
@@ -122,7 +121,9 @@ def test_load_steady_state_matches_the_algebraic_solver(clean, force):
     assert dp - dp0 == pytest.approx(-force / rig.piston_area, rel=0.05)
 
 
-@pytest.mark.parametrize(("chamber", "law", "g"), [("a", "laminar", 3e-12), ("a", "orifice", 2e-9), ("b", "laminar", 3e-12)])
+@pytest.mark.parametrize(
+    ("chamber", "law", "g"), [("a", "laminar", 3e-12), ("a", "orifice", 2e-9), ("b", "laminar", 3e-12)]
+)
 def test_external_leak_reduces_velocity_by_q_over_a(clean, chamber, law, g):
     r = _sim([{"kind": "external_leak", "start_s": 0.0, "value": g, "chamber": chamber, "law": law}])
     rig = RigParams()
