@@ -186,3 +186,25 @@ def test_diagnosis_goes_on_without_the_flagged_sensor(calibrated):
 def test_needs_the_encoder_and_differential_columns():
     with pytest.raises(ParameterError, match="position_m"):
         isolate_sensor_faults(pd.DataFrame({"t": [0.0, 1e-4], "delta_p_pa": [0.0, 0.0]}))
+
+
+def test_streaming_equals_batch(calibrated):
+    from ehafdd.isolation import StreamingIsolation
+
+    f = [
+        {"sensor": "position", "kind": "glitch", "value": 8e-5, "start_s": 0.31},
+        {"sensor": "p_b", "kind": "stuck", "start_s": 0.6, "duration_s": 0.1},
+        {"sensor": "delta_p", "kind": "bias", "value": 2e5, "start_s": 0.8},
+    ]
+    df = simulate(_steps([1], 1.0, f), seed=9).to_pandas(true_state=False)
+    batch = isolate_sensor_faults(df, calibrated)
+    s = StreamingIsolation(calibrated)
+    parts, lo = [], 0
+    for size in (7, 300, 1, 2500, 4000, 10_000):
+        if lo >= len(df):
+            break
+        parts.append(s.process(df.iloc[lo : lo + size]).sensor_fault)
+        lo += size
+    got = np.concatenate(parts)
+    np.testing.assert_array_equal(got, batch.sensor_fault)
+    assert set(got) == {"", "position", "p_b", "delta_p"}

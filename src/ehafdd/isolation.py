@@ -75,6 +75,7 @@ __all__ = [
     "isolate_sensor_faults",
     "calibrate_isolation",
     "drop_flagged",
+    "StreamingIsolation",
 ]
 
 #: names of the tests (keys of :attr:`IsolationConfig.thresholds`)
@@ -631,3 +632,60 @@ def calibrate_isolation(
             if val > 0:
                 th[k] = val
     return replace(cfg, thresholds=th, false_alarm=float(false_alarm), source="calibrated")
+
+
+class StreamingIsolation:
+    """The sensor-fault tests chunk by chunk, equal to :func:`isolate_sensor_faults` on the whole log.
+
+    Every statistic looks back at most ``max(window, stuck_samples, hold) + 2`` samples,
+    so the tests run on the chunk with that many previous raw samples in front and the
+    result of the chunk's own rows is kept.
+
+    Parameters
+    ----------
+    config : IsolationConfig, optional
+        Calibrated thresholds (default: the noise floors).
+    """
+
+    def __init__(self, config: IsolationConfig | None = None):
+        self.config = IsolationConfig() if config is None else config
+        self._tail: pd.DataFrame | None = None
+        self._dt: float | None = None
+
+    def _keep(self, dt: float) -> int:
+        c = self.config
+        hold = int(round(c.hold_s / dt)) if dt > 0 else 0
+        return max(c.window, c.stuck_samples, hold) + 2
+
+    def process(self, chunk: pd.DataFrame) -> IsolationResult:
+        """Tests of the next chunk (rows in the order of the log).
+
+        Parameters
+        ----------
+        chunk : pandas.DataFrame
+            The next rows of the log (same columns every time).
+
+        Returns
+        -------
+        IsolationResult
+            For the chunk's rows only.
+        """
+        if len(chunk) == 0:
+            raise ParameterError("isolation: empty chunk")
+        cols = [c for c in ("t", "omega_cmd", "position_m", "delta_p_pa", "p_a_pa", "p_b_pa") if c in chunk.columns]
+        part = chunk[cols].reset_index(drop=True)
+        full = part if self._tail is None else pd.concat([self._tail, part], ignore_index=True)
+        if self._dt is None and len(full) > 1:
+            self._dt = float(np.median(np.diff(full["t"].to_numpy())))
+        res = isolate_sensor_faults(full, self.config)
+        k = len(full) - len(part)
+        keep = self._keep(self._dt or 1e-4)
+        self._tail = full.iloc[max(len(full) - keep, 0) :].reset_index(drop=True)
+        return IsolationResult(
+            t=res.t[k:],
+            sensor_fault=res.sensor_fault[k:],
+            flags=res.flags.iloc[k:].reset_index(drop=True),
+            tests=res.tests.iloc[k:].reset_index(drop=True),
+            statistics=res.statistics.iloc[k:].reset_index(drop=True),
+            config=self.config,
+        )

@@ -49,6 +49,11 @@ __all__ = [
     "DEFAULT_FAULTS",
     "calibrate_on_seeds",
     "fault_detection_table",
+    "CheckedDiagnosis",
+    "check_diagnosis",
+    "DetectorSettings",
+    "load_detector_settings",
+    "detector_settings_to_toml",
 ]
 
 
@@ -486,3 +491,264 @@ def fault_detection_table(
             }  # fmt: skip
         )
     return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------- the combined check
+
+
+@dataclass(frozen=True)
+class DetectorSettings:
+    """Calibrated detectors for one strategy and measurement path (packaged or user-made).
+
+    Parameters
+    ----------
+    strategy : str
+        Strategy the novelty thresholds belong to.
+    filtered : bool
+        Measurement path (low-passed or not) the novelty thresholds belong to.
+    novelty : NoveltyConfig or None
+        Per-mode novelty thresholds (None: not calibrated for this strategy and path).
+    isolation : IsolationConfig
+        Sensor-fault test thresholds (they do not depend on the strategy).
+    source : str
+        Where the settings came from (documentation).
+    """
+
+    strategy: str
+    filtered: bool
+    novelty: NoveltyConfig | None
+    isolation: Any
+    source: str = ""
+
+
+_SETTINGS_FILE = "fault_detectors.toml"
+
+
+def load_detector_settings(strategy: str, filtered: bool, path: Any = None) -> DetectorSettings:
+    """The calibrated novelty and isolation settings for a strategy (packaged file by default).
+
+    The packaged file ``ehafdd/data/fault_detectors.toml`` is written by
+    ``ehafdd evaluate faults --write-settings`` from development seeds only.
+
+    Parameters
+    ----------
+    strategy : str
+        Registered strategy name.
+    filtered : bool
+        Whether the diagnosis low-passes the measurements.
+    path : str or Path, optional
+        A settings file of the same layout instead of the packaged one.
+
+    Returns
+    -------
+    DetectorSettings
+        ``novelty`` is None when the file holds no thresholds for this strategy and path.
+    """
+    import tomllib
+    from importlib import resources
+    from pathlib import Path
+
+    from .isolation import IsolationConfig
+
+    if path is None:
+        text = resources.files("ehafdd").joinpath("data", _SETTINGS_FILE).read_text(encoding="utf-8")
+        src = f"<packaged {_SETTINGS_FILE}>"
+    else:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ParameterError(f"{path}: cannot read the detector settings: {exc.strerror}") from None
+        src = str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{src}: invalid TOML: {exc}") from None
+    iso = data.get("isolation", {})
+    try:
+        icfg = IsolationConfig(
+            thresholds=dict(iso.get("thresholds", {})),
+            window=int(iso.get("window", 200)),
+            false_alarm=float(iso.get("false_alarm", 0.001)),
+            source="calibrated" if iso.get("thresholds") else "floor",
+        )
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{src}: isolation: {exc}") from None
+    path_key = "filtered" if filtered else "unfiltered"
+    nov = data.get("novelty", {}).get(str(strategy), {}).get(path_key)
+    ncfg = None
+    if nov is not None:
+        try:
+            ncfg = NoveltyConfig(
+                threshold=tuple(float(v) for v in nov["threshold"]),
+                window=int(nov.get("window", 200)),
+                false_alarm=float(nov.get("false_alarm", 0.005)),
+                source="calibrated",
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ParameterError(f"{src}: novelty.{strategy}.{path_key}: {exc}") from None
+    return DetectorSettings(strategy=str(strategy), filtered=bool(filtered), novelty=ncfg, isolation=icfg, source=src)
+
+
+def detector_settings_to_toml(settings: Sequence[DetectorSettings], header: str = "") -> str:
+    """TOML text of detector settings (the layout :func:`load_detector_settings` reads).
+
+    Parameters
+    ----------
+    settings : sequence of DetectorSettings
+        One entry per strategy and path; the isolation thresholds of the first are written.
+    header : str
+        Comment lines to put first (provenance: seeds, date, command).
+
+    Returns
+    -------
+    str
+    """
+    if not settings:
+        raise ParameterError("detector_settings_to_toml: nothing to write")
+    lines = [f"# {h}" for h in header.splitlines()] if header else []
+    iso = settings[0].isolation
+    lines += [
+        "[isolation]",
+        f"window = {iso.window}",
+        f"false_alarm = {iso.false_alarm!r}",
+        "",
+        "[isolation.thresholds]",
+    ]
+    lines += [f"{k} = {v!r}" for k, v in sorted(iso.thresholds.items())]
+    for st in settings:
+        if st.novelty is None:
+            continue
+        thr = st.novelty.threshold if isinstance(st.novelty.threshold, tuple) else (st.novelty.threshold,)
+        lines += [
+            "",
+            f'[novelty."{st.strategy}".{"filtered" if st.filtered else "unfiltered"}]',
+            f"window = {st.novelty.window}",
+            f"false_alarm = {st.novelty.false_alarm!r}",
+            "threshold = [" + ", ".join(repr(float(v)) for v in thr) + "]",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class CheckedDiagnosis:
+    """A diagnosis with the sensor-fault tests and the novelty test applied.
+
+    Attributes
+    ----------
+    diagnosis : DiagnosisResult
+        The bank's diagnosis (of the log with flagged sensors dropped, when ``dropped``).
+    novelty : NoveltyResult or None
+        The novelty test (None when off).
+    isolation : IsolationResult or None
+        The sensor-fault tests (None when off).
+    decision : ndarray of int64, shape (T,)
+        The diagnosis decision, -1 where no condition fits (novelty) and, unless the
+        flagged sensors were dropped, where a sensor is named.
+    sensor_fault : ndarray of str, shape (T,)
+        Name of the sensor judged faulty, ``""`` for none.
+    dropped : bool
+        Whether the flagged sensors' samples were dropped before the diagnosis.
+    """
+
+    diagnosis: Any
+    novelty: NoveltyResult | None
+    isolation: Any
+    decision: NDArray[np.int64]
+    sensor_fault: NDArray[np.str_]
+    dropped: bool
+
+    @property
+    def unknown(self) -> NDArray[np.bool_]:
+        """Samples with decision -1."""
+        return np.asarray(self.decision == DECISION_UNKNOWN)
+
+    @property
+    def unknown_share(self) -> float:
+        """Share of samples with decision -1."""
+        return float(np.mean(self.unknown)) if self.decision.size else 0.0
+
+    def to_pandas(self) -> Any:
+        """The diagnosis table with ``decision`` replaced and a ``sensor_fault`` column."""
+        df = self.diagnosis.to_pandas()
+        df["decision"] = self.decision
+        df["sensor_fault"] = self.sensor_fault.astype(object)
+        return df
+
+    def plot(self, path: str | None = None) -> Any:
+        """The sensor-fault tests (:meth:`ehafdd.isolation.IsolationResult.plot`), or the novelty statistic.
+
+        Parameters
+        ----------
+        path : str, optional
+            Save the figure as PNG there.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        if self.isolation is not None:
+            return self.isolation.plot(path)
+        if self.novelty is not None:
+            return self.novelty.plot(path)
+        raise ParameterError("nothing to plot: novelty and isolation were both off")
+
+
+def check_diagnosis(
+    run_df: Any,
+    strategy: str,
+    novelty: NoveltyConfig | None = None,
+    isolation: Any = None,
+    drop: bool = False,
+    **diagnose_kw: Any,
+) -> CheckedDiagnosis:
+    """Diagnose a log with the sensor-fault tests and the novelty test.
+
+    Order: the sensor-fault tests on the raw log (:func:`ehafdd.isolation.isolate_sensor_faults`);
+    with ``drop`` the flagged samples are replaced or removed
+    (:func:`ehafdd.isolation.drop_flagged`, the diagnosis then runs with
+    ``missing='predict'``); the bank's diagnosis (with the per-mode NIS when the novelty
+    test is on); the novelty test on it.
+
+    Parameters
+    ----------
+    run_df : pandas.DataFrame
+        The log (reader columns; ``p_a_pa`` / ``p_b_pa`` optional).
+    strategy : str
+        Registered strategy.
+    novelty : NoveltyConfig, optional
+        Calibrated novelty thresholds (None: no novelty test).
+    isolation : IsolationConfig, optional
+        Calibrated sensor-fault tests (None: none).
+    drop : bool
+        Diagnose on without the flagged sensors (needs ``isolation``).
+    **diagnose_kw
+        Further arguments of :func:`ehafdd.imm.diagnose` (``filtered``, ``missing``, ...).
+
+    Returns
+    -------
+    CheckedDiagnosis
+    """
+    from .imm import diagnose
+    from .isolation import drop_flagged, isolate_sensor_faults
+
+    iso = isolate_sensor_faults(run_df, isolation) if isolation is not None else None
+    log = run_df
+    if drop:
+        if iso is None:
+            raise ParameterError("drop=True needs the sensor-fault tests (isolation)")
+        log = drop_flagged(run_df, iso)
+        diagnose_kw["missing"] = "predict"
+    if novelty is not None:
+        diagnose_kw["consistency"] = True
+    d = diagnose(log, strategy, **diagnose_kw)
+    nov = detect_novelty(d, novelty) if novelty is not None else None
+    dec = np.asarray(nov.decision if nov is not None else d.decision, dtype=np.int64).copy()
+    n = dec.shape[0]
+    names = np.full(n, "", dtype="<U8")
+    if iso is not None:
+        if iso.sensor_fault.shape[0] != n:  # pragma: no cover - the diagnosis keeps every sample
+            raise ParameterError("isolation and diagnosis disagree on the number of samples")
+        names = iso.sensor_fault
+        if not drop:
+            dec[names != ""] = DECISION_UNKNOWN
+    return CheckedDiagnosis(diagnosis=d, novelty=nov, isolation=iso, decision=dec, sensor_fault=names, dropped=drop)

@@ -15,6 +15,7 @@ EXAMPLES = """\
   ehafdd evaluate run --seeds 0 --kinds sine prbs --strategies imm-ekf --banks independent --json
   ehafdd evaluate run --seeds 0 1 --oracle-windows 0.05 0.1 0.2 --no-filters   # the oracle alone
   ehafdd evaluate separability --window 0.1 --plot separability.png --json
+  ehafdd evaluate faults --strategy imm-svsf-vbl --out runs/faults   # sensor faults and disturbances
 """
 
 
@@ -98,6 +99,30 @@ def register(sub: Any) -> None:
     m.add_argument("--csv", metavar="FILE", default=None, help="long table of distances")
     m.add_argument("--json", action="store_true", help="print the lowest separable speed of every pair as JSON")
     m.set_defaults(func=separability)
+    f = s.add_parser("faults", help="sensor faults and disturbances outside the nine: detection table",
+                     description="calibrate the novelty and sensor-fault tests on development seeds of the nine "
+                     "conditions, then score them on test seeds of the generated fault family (docs/sensor-faults.md)")  # fmt: skip
+    f.add_argument("--strategy", default="imm-svsf-vbl", metavar="NAME", help="strategy (default imm-svsf-vbl)")
+    fg = f.add_mutually_exclusive_group()
+    fg.add_argument("--filtered", dest="filtered", action="store_true", default=True,
+                    help="filtered measurements (default)")  # fmt: skip
+    fg.add_argument("--no-filtered", dest="filtered", action="store_false", help="unfiltered measurements")
+    f.add_argument(
+        "--dev-seeds", nargs="+", type=int, default=None, metavar="S", help="calibration seeds (default 0-9)"
+    )
+    f.add_argument("--test-seeds", nargs="+", type=int, default=None, metavar="S",
+                   help="scoring seeds (default 1000-1005)")  # fmt: skip
+    f.add_argument("--faults", nargs="+", default=None, metavar="NAME", help="rows of the family (default all)")
+    f.add_argument("--no-drop", action="store_true", help="do not diagnose on without the flagged sensors")
+    f.add_argument("--packaged", action="store_true",
+                   help="score the packaged detector settings instead of calibrating")  # fmt: skip
+    f.add_argument("--write-settings", metavar="TOML", default=None,
+                   help="write the calibrated settings (the layout of the packaged fault_detectors.toml)")  # fmt: skip
+    f.add_argument("--calibrate-only", action="store_true", help="calibrate (and write), score nothing")
+    f.add_argument("--out", metavar="DIR", default=None, help="write summary.json, faults.csv, cases.csv, faults.png")
+    f.add_argument("--json", action="store_true", help="print the summary JSON")
+    f.add_argument("--quiet", action="store_true", help="no progress lines")
+    f.set_defaults(func=faults)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -233,4 +258,67 @@ def separability(args: argparse.Namespace) -> int:
                   f"{names[a]:>10} vs {names[b]:<10} never separable on the grid")  # fmt: skip
         if args.plot:
             print(f"wrote {args.plot}")
+    return 0
+
+
+def faults(args: argparse.Namespace) -> int:
+    """Execute ``evaluate faults``."""
+    from pathlib import Path
+
+    from .._atomic import atomic_write_text as write_text
+    from ..evaluation.faults import DEV_SEEDS, TEST_SEEDS, calibrate_detectors, score_faults
+    from ..novelty import detector_settings_to_toml, load_detector_settings
+    from ..strategies import get_strategy
+
+    get_strategy(args.strategy)
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise EhafddError(f"--out: not a folder: {out}")
+
+    def say(line: str) -> None:
+        if not args.quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    dev = tuple(args.dev_seeds) if args.dev_seeds else DEV_SEEDS
+    test = tuple(args.test_seeds) if args.test_seeds else TEST_SEEDS
+    if set(dev) & set(test):
+        raise EhafddError(f"--dev-seeds and --test-seeds overlap: {sorted(set(dev) & set(test))}")
+    if args.packaged:
+        st = load_detector_settings(args.strategy, args.filtered)
+        if st.novelty is None:
+            raise EhafddError(f"the packaged settings hold no novelty thresholds for {args.strategy} "
+                              f"({'filtered' if args.filtered else 'unfiltered'})")  # fmt: skip
+    else:
+        st = calibrate_detectors(args.strategy, args.filtered, dev, progress=say)
+    if args.write_settings:
+        head = (f"ehafdd evaluate faults --strategy {args.strategy} --write-settings: calibrated on development "
+                f"seeds {list(dev)} of the nine conditions")  # fmt: skip
+        write_text(args.write_settings, detector_settings_to_toml([st], head))
+        say(f"wrote {args.write_settings}")
+    if args.calibrate_only:
+        return 0
+    sc = score_faults(st, test, args.faults, drop=not args.no_drop, progress=say)
+    summ = {"schema": "ehafdd.evaluate-faults/1", "dev_seeds": list(dev), "test_seeds": list(test),
+            "drop": not args.no_drop, **sc.summary()}  # fmt: skip
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        from .._json import dumps
+
+        write_text(out / "faults.csv", sc.table.to_csv(index=False))
+        write_text(out / "cases.csv", sc.cases.to_csv(index=False))
+        write_text(out / "nine.csv", sc.nine.to_csv(index=False))
+        import matplotlib.pyplot as plt
+
+        plt.close(sc.plot(str(out / "faults.png")))
+        write_text(out / "summary.json", dumps(summ))
+    if args.json:
+        print_json(summ)
+    else:
+        cols = ["fault", "runs", "flagged", "median_delay_s", "named_correctly", "deadline"]
+        print(sc.table[cols].to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        print(
+            f"false unknown (steady samples of the nine conditions): {summ['false_unknown_rate']:.4%} (target <= 0.5 %)"
+        )
+        print(f"nine-condition accuracy, detectors off / on: {summ['accuracy_detectors_off']:.4f} / "
+              f"{summ['accuracy_detectors_on']:.4f} (drop {summ['accuracy_drop_points']:.2f} points; target <= 1)")  # fmt: skip
     return 0

@@ -1,0 +1,127 @@
+"""The fault family: fixed seeds, generated cases, scoring rules; the combined check and its settings file."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ehafdd.errors import ParameterError
+from ehafdd.evaluation.faults import (
+    ABRUPT_DEADLINE_S,
+    DEV_SEEDS,
+    DRIFT_DEADLINE_S,
+    FAULT_FAMILY,
+    TEST_SEEDS,
+    _steady_mask,
+    case_scenario,
+    fault_cases,
+    nine_condition_scenario,
+)
+from ehafdd.isolation import IsolationConfig
+from ehafdd.novelty import (
+    DetectorSettings,
+    NoveltyConfig,
+    check_diagnosis,
+    detector_settings_to_toml,
+    load_detector_settings,
+)
+from ehafdd.scenarios import scenario_from_dict
+
+
+def test_seed_sets_are_fixed_and_disjoint():
+    assert DEV_SEEDS == tuple(range(10)) and TEST_SEEDS == (1000, 1001, 1002, 1003, 1004, 1005)
+    assert not set(DEV_SEEDS) & set(TEST_SEEDS)
+
+
+def test_cases_are_deterministic_in_range_and_parse():
+    a, b = fault_cases([1000, 1001]), fault_cases([1000, 1001])
+    assert a == b and len(a) == 2 * len(FAULT_FAMILY)
+    for c in a:
+        sc = scenario_from_dict(case_scenario(c))
+        assert sc.duration_s == pytest.approx(c.duration_s)
+        assert 1 <= c.condition <= 9 and 1.0 <= c.onset_s <= 1.6
+        v = c.entry.get("value")
+        if c.name.startswith("delta_p bias"):
+            assert 1e5 <= abs(v) <= 5e5
+        if c.name.startswith("delta_p drift"):
+            assert 5e4 <= abs(v) <= 5e5
+            # due 1 s after the offset reaches 0.1 MPa
+            assert c.deadline_s == pytest.approx(1e5 / abs(v) + DRIFT_DEADLINE_S)
+            assert c.duration_s > c.onset_s + c.deadline_s
+        elif c.name.startswith("delta_p gain"):
+            assert 0.1 <= abs(v - 1.0) <= 0.2
+        elif "glitch" in c.name:
+            assert 5e-5 <= abs(v) <= 2e-4
+        elif "noise" in c.name:
+            assert 3.0 <= v <= 10.0
+        elif "dropout" in c.name:
+            assert 0.01 <= c.entry["duration_s"] <= 0.05
+        if not c.name.startswith("delta_p drift"):
+            assert c.deadline_s == ABRUPT_DEADLINE_S
+        if c.sensor == "":
+            assert sc.disturbances and not sc.sensor_faults
+        else:
+            assert sc.sensor_faults[0].sensor == c.sensor
+    with pytest.raises(ParameterError, match="did you mean"):
+        fault_cases([1000], ["delta_p bias 0.1-0.5 MPA"])
+
+
+def test_nine_condition_runs_hold_every_condition_once():
+    sc = scenario_from_dict(nine_condition_scenario(1000))
+    assert sorted(s.condition for s in sc.segments) == list(range(1, 10))
+
+
+def test_steady_mask_leaves_out_the_settling_time():
+    fs = 1e4
+    t = np.arange(30000) / fs
+    omega = np.where(t < 1.0, 100.0, -100.0)
+    cond = np.where(t < 2.0, 1, 2)
+    m = _steady_mask(t, omega, cond, fs)
+    assert not m[(t < 0.3)].any() and m[(t >= 0.3) & (t < 1.0)].all()
+    assert not m[(t >= 1.0) & (t < 1.3)].any() and not m[(t >= 2.0) & (t < 2.3)].any()
+    assert m[t >= 2.3].all()
+
+
+def test_settings_round_trip_through_toml(tmp_path):
+    st = DetectorSettings(
+        "imm-ekf",
+        True,
+        NoveltyConfig(threshold=tuple(float(i + 1) for i in range(9)), window=150, false_alarm=0.002),
+        IsolationConfig(thresholds={"glitch": 2e-5, "consistency": 3e4}, false_alarm=0.001, source="calibrated"),
+    )
+    path = tmp_path / "d.toml"
+    path.write_text(detector_settings_to_toml([st], "made by a test"))
+    back = load_detector_settings("imm-ekf", True, path)
+    assert back.novelty == st.novelty
+    assert back.isolation.thresholds == st.isolation.thresholds and back.isolation.source == "calibrated"
+    assert load_detector_settings("imm-ekf", False, path).novelty is None
+    path.write_text("[isolation\n")
+    with pytest.raises(ParameterError, match="invalid TOML"):
+        load_detector_settings("imm-ekf", True, path)
+
+
+def test_packaged_settings_load():
+    st = load_detector_settings("imm-svsf-vbl", True)
+    assert st.isolation.source == "calibrated" and st.isolation.thresholds
+    assert st.novelty is not None and len(st.novelty.threshold) == 9
+
+
+def test_check_marks_named_sensors_unknown_unless_dropped():
+    from ehafdd.plant import simulate
+
+    d = {
+        "input": {"kind": "steps", "amplitude_rad_s": 100.0, "period_s": 2.0},
+        "segment": [{"duration_s": 1.0, "condition": 1}],
+        "sensor_fault": [{"sensor": "delta_p", "kind": "stuck", "start_s": 0.5}],
+    }
+    df = simulate(d, seed=3).to_pandas(true_state=False)
+    keep = check_diagnosis(df, "imm-ekf", isolation=IsolationConfig(), drop=False)
+    named = keep.sensor_fault != ""
+    assert named.sum() > 4000 and (keep.decision[named] == -1).all()
+    dropped = check_diagnosis(df, "imm-ekf", isolation=IsolationConfig(), drop=True)
+    assert (dropped.sensor_fault == keep.sensor_fault).all()
+    assert (dropped.decision[named] >= 0).all()
+    out = dropped.to_pandas()
+    assert out["sensor_fault"].iloc[-1] == "delta_p" and out["sensor_fault"].iloc[0] == ""
+    with pytest.raises(ParameterError, match="needs the sensor-fault tests"):
+        check_diagnosis(df, "imm-ekf", drop=True)
