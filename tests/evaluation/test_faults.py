@@ -125,3 +125,14 @@ def test_check_marks_named_sensors_unknown_unless_dropped():
     assert out["sensor_fault"].iloc[-1] == "delta_p" and out["sensor_fault"].iloc[0] == ""
     with pytest.raises(ParameterError, match="needs the sensor-fault tests"):
         check_diagnosis(df, "imm-ekf", drop=True)
+
+
+def test_score_one_row_with_the_packaged_settings():
+    from ehafdd.evaluation.faults import score_faults
+
+    st = load_detector_settings("imm-svsf-vbl", True)
+    sc = score_faults(st, [1000], ["delta_p gain 10-20 %"], nine=False)
+    row = sc.table.iloc[0]
+    assert row["runs"] == 1 and row["flagged"] == 1.0 and row["named_correctly"] == 1.0
+    assert sc.cases.iloc[0]["first_named"] == "delta_p"
+    assert 0.0 <= sc.cases.iloc[0]["delay_s"] <= 0.2

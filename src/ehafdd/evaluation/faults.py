@@ -357,6 +357,8 @@ class FaultScore:
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers (false-unknown rate, accuracy on / off, per-fault rows)."""
+        if self.nine.empty:
+            return {"strategy": self.strategy, "filtered": self.filtered, "faults": self.table.to_dict(orient="records")}
         steady = self.nine["steady_samples"].sum()
         fu = float((self.nine["false_unknown"] * self.nine["steady_samples"]).sum() / max(steady, 1))
         fuc = float((self.nine["false_unknown_on_correct"] * self.nine["steady_samples"]).sum() / max(steady, 1))
@@ -428,6 +430,8 @@ def score_faults(
     drop: bool = True,
     progress: Callable[[str], None] | None = None,
     diagnose_kw: Mapping[str, Any] | None = None,
+    ports: bool = True,
+    nine: bool = True,
 ) -> FaultScore:
     """Score the detectors on the fault family and on nine-condition runs (test seeds).
 
@@ -445,6 +449,11 @@ def score_faults(
         Called with a line per run.
     diagnose_kw : mapping, optional
         Further arguments of :func:`ehafdd.imm.diagnose` (as given to :func:`calibrate_detectors`).
+    ports : bool
+        The logs carry the port pressures ``p_a_pa`` / ``p_b_pa`` beside ``delta_p_pa``
+        (False: they are removed, as from a log of the differential reading alone).
+    nine : bool
+        Also score the nine-condition runs (false unknowns, accuracy).
 
     Returns
     -------
@@ -455,8 +464,9 @@ def score_faults(
     kw = dict(diagnose_kw or {})
     strategy, filtered = settings.strategy, settings.filtered
     rows = []
+    drop_cols = [] if ports else ["p_a_pa", "p_b_pa"]
     for case in fault_cases(seeds, names):
-        df = _simulate(case_scenario(case), case.seed)
+        df = _simulate(case_scenario(case), case.seed).drop(columns=drop_cols)
         chk = check_diagnosis(
             df, strategy, novelty=settings.novelty, isolation=settings.isolation, drop=drop,
             filtered=filtered, missing="predict", **kw,
@@ -505,8 +515,8 @@ def score_faults(
     nine_rows = []
     from ..imm import diagnose
 
-    for seed in seeds:
-        df = _simulate(nine_condition_scenario(seed), seed)
+    for seed in seeds if nine else ():
+        df = _simulate(nine_condition_scenario(seed), seed).drop(columns=drop_cols)
         chk = check_diagnosis(
             df, strategy, novelty=settings.novelty, isolation=settings.isolation, drop=drop, filtered=filtered, **kw
         )
