@@ -190,7 +190,7 @@ BAD = {
     "irregular": ("t", 12, 12.5e-4, "irregular sampling"),
     "pressure": ("delta_p_pa", 13, 4e7, "sensor full scale"),
     "jump": ("position_m", 14, 0.9, "stroke limit"),
-    "label": ("condition", 15, 0, "1..9"),
+    "label": ("condition", 15, -2, "1..9"),  # 0 and -1 are the unscored labels
 }
 
 

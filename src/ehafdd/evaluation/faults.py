@@ -358,7 +358,11 @@ class FaultScore:
     def summary(self) -> dict[str, Any]:
         """The headline numbers (false-unknown rate, accuracy on / off, per-fault rows)."""
         if self.nine.empty:
-            return {"strategy": self.strategy, "filtered": self.filtered, "faults": self.table.to_dict(orient="records")}
+            return {
+                "strategy": self.strategy,
+                "filtered": self.filtered,
+                "faults": self.table.to_dict(orient="records"),
+            }
         steady = self.nine["steady_samples"].sum()
         fu = float((self.nine["false_unknown"] * self.nine["steady_samples"]).sum() / max(steady, 1))
         fuc = float((self.nine["false_unknown_on_correct"] * self.nine["steady_samples"]).sum() / max(steady, 1))
