@@ -403,7 +403,7 @@ class StrategyTiming:
     reference_steps, fast_steps : int
         Samples timed.
     max_abs_diff_vs_reference : float
-        max |mu_fast - mu_reference| over the reference slice (the two must agree).
+        max ``|mu_fast - mu_reference|`` over the reference slice (the two must agree).
     fast_cpu_us_per_step, reference_cpu_us_per_step : float
         The same timings in CPU time of this process (:func:`time.process_time`).
     pipeline_us_per_step : float
@@ -448,7 +448,7 @@ class BenchResult:
     speedup_vs_filterpy : float or None
         ``filterpy_us_per_step / strategies['imm-ekf'].fast_us_per_step``.
     filterpy_max_abs_diff : float or None
-        max |mu_filterpy - mu_fast| (IMM-EKF) over the filterpy slice (stock filterpy
+        max ``|mu_filterpy - mu_fast|`` (IMM-EKF) over the filterpy slice (stock filterpy
         likelihood, see :class:`FilterpyIMM`).
     filterpy_exact_max_abs_diff : float or None
         The same with the exact Gaussian likelihood (``FilterpyIMM(exact_likelihood=True)``)

@@ -435,7 +435,7 @@ def model_separability_table(
 
 
 def trailing_mean_abs(x: ArrayLike, window_n: int) -> NDArray[np.float64]:
-    """Causal trailing mean of |x| over up to ``window_n`` samples."""
+    """Causal trailing mean of ``|x|`` over up to ``window_n`` samples."""
     a = np.abs(np.asarray(x, dtype=float))
     cs = np.concatenate([[0.0], np.cumsum(a)])
     k = np.arange(1, a.shape[0] + 1)

@@ -75,7 +75,7 @@ class SeverityTest3:
     Attributes
     ----------
     table : DataFrame
-        One row per level: ``leak_volts``, ``velocity_mm_s`` (mean |v| of the settled halves),
+        One row per level: ``leak_volts``, ``velocity_mm_s`` (mean ``|v|`` of the settled halves),
         ``velocity_pct`` (100 (1 - v / v at 10 V)), ``estimated_pct`` (mean of ``leakage_pct``
         over the level), ``estimated_p05``/``estimated_p95`` (band of the settled part),
         ``estimated_pct_ref``

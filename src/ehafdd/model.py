@@ -25,7 +25,7 @@ Three discretisations of the x3 row are offered (``scheme``):
 ``"euler"``
     Literal forward Euler of eq. (6-4): :math:`x_{3,k+1} = (1 - Tc)x_{3,k} + T d`.
     Unstable when :math:`Tc > 2`: under major friction (a1 = 4.46e6) that happens
-    for |x2| above about 15 mm/s, and the coefficient is about -2.6 at 28 mm/s.
+    for ``|x2|`` above about 15 mm/s, and the coefficient is about -2.6 at 28 mm/s.
 ``"implicit"`` (default)
     Linearly implicit in x3: :math:`x_{3,k+1} = (x_{3,k} + T d)/(1 + T c)`;
     same cost as Euler, unconditionally stable for the stiff acceleration mode,

@@ -2,7 +2,7 @@
 
 One module for all of them, at the bottom of the layers (it imports nothing from ehafdd), so
 that a value typed from the thesis exists once: the rig calibration, the identification
-tables, the Chapter 6 report and the tests read it from here.  The filter-bank parameters
+tables, the Chapter 6 report and the tests read it from here [1]_.  The filter-bank parameters
 themselves (Tables 6-1..6-4 and the Section 6.1 settings) are a parameter file,
 ``data/thesis.toml`` (:func:`ehafdd.params.default_params`); the Chapter 6 confusion matrices
 and RMSE tables are data, ``report_assets/thesis_chapter6.json``, loaded by
@@ -122,7 +122,7 @@ BULK_MODULUS_TEST_FREQUENCY_HZ = 10.0
 BULK_MODULUS_PROCESS_NOISE_DIAG = (1e-12, 1e-8, 1e-6, 1e-12)
 #: R of eq. (5-27) [m^2].
 BULK_MODULUS_MEASUREMENT_NOISE_VAR = 1e-12
-#: Section 5.4.1 validation input: random |step| range [rad/s].
+#: Section 5.4.1 validation input: random ``|step|`` range [rad/s].
 VALIDATION_STEP_RANGE_RAD_S = (77.88, 124.6)
 
 # --------------------------------------------------------------------------- Chapter 6: Tests 1-3

@@ -147,7 +147,7 @@ def fit_aux_bulk_modulus(
     """Friction-circuit modulus that minimises the largest relative Table 5-8 error.
 
     A grid search (each point runs the nine chirps, about 30 s); returns the best value and
-    the (modulus, max |relative error|) pairs.
+    the (modulus, max ``|relative error|``) pairs.
     """
     rig = RigParams() if rig is None else rig
     scores = []

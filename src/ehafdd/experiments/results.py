@@ -385,7 +385,7 @@ class TestScores(_Record):
     switches : tuple of ConditionChange
         The condition changes the delays refer to.
     step_speed_rad_s : ndarray
-        Test 2: mean |command speed| of each input step [rad/s].
+        Test 2: mean ``|command speed|`` of each input step [rad/s].
     dx : DXScores
         DX-benchmark metrics.
     seeds : int

@@ -47,7 +47,7 @@ class ScaledCholesky:
     L_inv: NDArray[np.float64]
 
     def whiten(self, e: NDArray[np.float64]) -> NDArray[np.float64]:
-        """L^-1 D^-1 e, so that e^T S^-1 e = |whiten(e)|^2."""
+        """L^-1 D^-1 e, so that e^T S^-1 e = ``|whiten(e)|^2``."""
         return self.L_inv @ (e / self.d)
 
     def inverse(self) -> NDArray[np.float64]:

@@ -8,8 +8,8 @@ ETFE
     Input: motor command in volts (omega_cmd / 31.416); output: actuator velocity.
     Signals are first decimated (``scipy.signal.decimate``, zero-phase FIR) to ``fs_hz``.
 Bandwidth
-    The frequency at which |G| first falls 3 dB below its low-frequency level (median of
-    |G| over ``ref_band_hz``), log-interpolated between bins.
+    The frequency at which ``|G|`` first falls 3 dB below its low-frequency level (median of
+    ``|G|`` over ``ref_band_hz``), log-interpolated between bins.
 Linearity
     ETFEs of chirps at several means (fixed amplitude) or several amplitudes (fixed mean);
     the system is taken as linear over the set when the bandwidths agree within
@@ -98,7 +98,7 @@ class FrequencyResponse:
 
     @property
     def magnitude_db(self) -> NDArray[np.float64]:
-        """20 log10 |G|."""
+        """20 log10 ``|G|``."""
         return 20.0 * np.log10(np.abs(self.response) + 1e-300)
 
     def bandwidth_hz(self, ref_band_hz: tuple[float, float] = (0.2, 2.0)) -> float:
@@ -106,7 +106,7 @@ class FrequencyResponse:
         return bandwidth_hz(self.freq_hz, np.abs(self.response), ref_band_hz)
 
     def low_frequency_gain(self, ref_band_hz: tuple[float, float] = (0.2, 2.0)) -> float:
-        """Median |G| over ``ref_band_hz``."""
+        """Median ``|G|`` over ``ref_band_hz``."""
         return _ref_gain(self.freq_hz, np.abs(self.response), ref_band_hz)
 
     def to_pandas(self) -> pd.DataFrame:
@@ -147,19 +147,19 @@ def _ref_gain(freq: NDArray, mag: NDArray, band: tuple[float, float]) -> float:
 
 
 def bandwidth_hz(freq_hz: ArrayLike, magnitude: ArrayLike, ref_band_hz: tuple[float, float] = (0.2, 2.0)) -> float:
-    """Frequency where |G| first drops 3 dB below its low-frequency level [Hz].
+    """Frequency where ``|G|`` first drops 3 dB below its low-frequency level [Hz].
 
     Parameters
     ----------
     freq_hz, magnitude : array_like, shape (F,)
-        Increasing frequencies and |G| (linear).
+        Increasing frequencies and ``|G|`` (linear).
     ref_band_hz : (float, float)
-        Band whose median |G| is the low-frequency level.
+        Band whose median ``|G|`` is the low-frequency level.
 
     Returns
     -------
     float
-        Log-interpolated crossing; ``nan`` if |G| never drops 3 dB.
+        Log-interpolated crossing; ``nan`` if ``|G|`` never drops 3 dB.
     """
     f = np.asarray(freq_hz, dtype=float)
     mag = np.asarray(magnitude, dtype=float)

@@ -494,7 +494,7 @@ def identify_dead_zone(
     n_runs : int
         Simulated repeats (10 in the thesis).
     velocity_tol_m_s : float
-        |v| below this counts as stopped.
+        ``|v|`` below this counts as stopped.
 
     Returns
     -------

@@ -215,7 +215,7 @@ def fit_friction(points: pd.DataFrame, actuator: ActuatorParams, level: str = ""
     ----------
     points : DataFrame
         ``velocity_m_s`` and ``delta_p_pa`` per steady segment (several pump speeds,
-        one friction level); stalled points (|v| < 1e-5 m/s) and points not marked ``steady``
+        one friction level); stalled points (``|v|`` < 1e-5 m/s) and points not marked ``steady``
         are dropped.
     actuator : ActuatorParams
         Supplies A.
@@ -299,7 +299,7 @@ def dead_zone_width(
     """Zero-velocity input range around each input reversal of one sine run [V].
 
     For every zero crossing of ``omega_cmd`` (not within half a crossing interval of the
-    run ends), the stopped samples (|v| < ``velocity_tol_m_s``) within +-half the interval to
+    run ends), the stopped samples (``|v|`` < ``velocity_tol_m_s``) within +-half the interval to
     the neighbouring crossings are collected; the width is the range of the input voltage
     over them.  Taking all stopped samples of the window (not one contiguous run) keeps the
     width intact when the velocity chatters across the threshold inside the dead band.
@@ -309,7 +309,7 @@ def dead_zone_width(
     run : DataFrame
         ``t, omega_cmd, position_m`` (0.5 Hz, 124.6 rad/s sine in the thesis).
     velocity_tol_m_s : float
-        |v| below this counts as stopped.  A threshold widens the measured range by about
+        ``|v|`` below this counts as stopped.  A threshold widens the measured range by about
         2 tol / gain volts (0.09 V at 0.5 mm/s and the normal gain of 0.011 m/s/V).
     smooth_s : float or None
         Savitzky-Golay window for the velocity (see :func:`~ehafdd.identify.runs.velocity_of`);
@@ -407,7 +407,7 @@ class SteadyGainResult:
     linear_region_v : tuple of float
         (low, high) input range of the linear region [V].
     points : DataFrame
-        Steady points ``volts, velocity_m_s`` (|V|, |v| folded to positive).
+        Steady points ``volts, velocity_m_s`` (``|V|``, ``|v|`` folded to positive).
     r2 : float
     """
 
