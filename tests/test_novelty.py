@@ -127,3 +127,24 @@ def test_detection_table_on_a_short_run():
     tab = fault_detection_table(cfg, [8], {"bias": ("delta_p", "bias", 5e5)}, onset_s=0.6, run_s=1.0)
     assert list(tab["fault"]) == ["bias"]
     assert tab.loc[0, "detected"] == 1 and tab.loc[0, "median_delay_s"] < 0.2
+
+
+def test_streaming_novelty_equals_the_batch_test():
+    from ehafdd.novelty import NoveltyConfig, StreamingNovelty, best_filter_nis, windowed_mean
+
+    rng = np.random.default_rng(4)
+    T, n = 3000, 9
+    nis = rng.chisquare(2, size=(T, n)) * np.where(np.arange(T)[:, None] > 2000, 5.0, 1.0)
+    nis[100:130, 3] = np.nan
+    p = rng.dirichlet(np.ones(n), size=T)
+    dec = np.argmax(p, axis=1) + 1
+    cfg = NoveltyConfig(threshold=tuple(2.0 + 0.5 * np.arange(n)), window=150)
+    stat = windowed_mean(best_filter_nis(nis, p), 150)
+    want = np.where(np.isfinite(stat) & (stat > np.asarray(cfg.threshold)[np.argmax(p, axis=1)]), -1, dec)
+    s = StreamingNovelty(cfg)
+    got, lo = [], 0
+    for size in (1, 149, 7, 1000, 2000):
+        got.append(s.process(nis[lo : lo + size], p[lo : lo + size], dec[lo : lo + size]))
+        lo += size
+    np.testing.assert_array_equal(np.concatenate(got), want)
+    assert (want == -1).sum() > 500

@@ -54,6 +54,7 @@ __all__ = [
     "DetectorSettings",
     "load_detector_settings",
     "detector_settings_to_toml",
+    "StreamingNovelty",
 ]
 
 
@@ -752,3 +753,49 @@ def check_diagnosis(
         if not drop:
             dec[names != ""] = DECISION_UNKNOWN
     return CheckedDiagnosis(diagnosis=d, novelty=nov, isolation=iso, decision=dec, sensor_fault=names, dropped=drop)
+
+
+class StreamingNovelty:
+    """The novelty test chunk by chunk, equal to :func:`detect_novelty` on the whole run.
+
+    The window mean looks back ``window - 1`` samples; they are carried from chunk to chunk.
+
+    Parameters
+    ----------
+    config : NoveltyConfig
+        Calibrated thresholds.
+    """
+
+    def __init__(self, config: NoveltyConfig):
+        self.config = config
+        self._tail = np.empty(0)
+
+    def process(self, nis: ArrayLike, probabilities: ArrayLike, decision: ArrayLike) -> NDArray[np.int64]:
+        """Decisions of the next chunk with -1 where no condition fits.
+
+        Parameters
+        ----------
+        nis : array_like, shape (T, n)
+            Per-mode NIS of the chunk.
+        probabilities : array_like, shape (T, n)
+            Smoothed mode probabilities of the chunk.
+        decision : array_like, shape (T,)
+            The chunk's decisions.
+
+        Returns
+        -------
+        ndarray of int64, shape (T,)
+        """
+        p = np.asarray(probabilities, dtype=float)
+        best = best_filter_nis(nis, p)
+        full = np.concatenate([self._tail, best])
+        stat = windowed_mean(full, self.config.window)[self._tail.shape[0] :]
+        keep = max(self.config.window - 1, 0)
+        self._tail = full[full.shape[0] - keep :] if keep else np.empty(0)
+        j = np.argmax(np.where(np.isfinite(p), p, -np.inf), axis=1)
+        if isinstance(self.config.threshold, tuple):
+            thr = np.asarray(self.config.threshold)[j]
+        else:
+            thr = np.full(stat.shape, float(self.config.threshold))
+        unknown = np.isfinite(stat) & (stat > thr)
+        return np.where(unknown, DECISION_UNKNOWN, np.asarray(decision)).astype(np.int64)
