@@ -48,6 +48,7 @@ __all__ = [
     "atomic_write_text",
     "atomic_write_bytes",
     "save_figure",
+    "write_csv",
     "temp_path_for",
     "remove_stale_temps",
     "check_output_path",
@@ -296,11 +297,47 @@ def save_figure(fig: Any, path: str | os.PathLike[str], **kw: Any) -> None:
     fig : matplotlib.figure.Figure
     path : path-like
     **kw
-        Passed to ``fig.savefig`` (``dpi=``...).
+        Passed to ``fig.savefig`` (``dpi=``...); ``format=`` overrides the extension.
+
+    Examples
+    --------
+    >>> import tempfile, os, matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> fig = plt.figure(figsize=(1, 1))
+    >>> p = os.path.join(tempfile.mkdtemp(), "f.png")
+    >>> save_figure(fig, p)
+    >>> open(p, "rb").read(4)
+    b'\\x89PNG'
+    >>> plt.close(fig)
     """
-    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    fmt = kw.pop("format", None) or Path(path).suffix.lstrip(".").lower() or "png"
     with atomic_open(path) as fh:
         fig.savefig(fh, format=fmt, **kw)
+
+
+def write_csv(frame: Any, path: str | os.PathLike[str], **kw: Any) -> Path:
+    """Write a pandas DataFrame as CSV to ``path`` atomically; return the path.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+    path : path-like
+        Final output file; its folder must exist.
+    **kw
+        Passed to ``frame.to_csv`` (``index=False`` unless given).
+
+    Examples
+    --------
+    >>> import tempfile, os, pandas as pd
+    >>> p = os.path.join(tempfile.mkdtemp(), "t.csv")
+    >>> _ = write_csv(pd.DataFrame({"a": [1, 2]}), p)
+    >>> open(p).read().split()
+    ['a', '1', '2']
+    """
+    kw.setdefault("index", False)
+    atomic_write_text(path, frame.to_csv(**kw))
+    return Path(path)
 
 
 def check_output_path(

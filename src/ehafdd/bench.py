@@ -63,6 +63,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from ._atomic import AtomicWriter
 from .errors import EhafddError, ParameterError
 from .schema import BENCH_SCHEMA
 from .strategies import get_strategy, strategy_names
@@ -856,32 +857,54 @@ def tiled_run_chunks(
 def write_tiled_parquet(
     path: str | os.PathLike[str], chunks: Iterator[pd.DataFrame], row_group_rows: int = 1_000_000
 ) -> int:
-    """Write generated chunks to one Parquet file, ``row_group_rows`` rows per row group; returns rows."""
+    """Write generated chunks to one Parquet file, ``row_group_rows`` rows per row group; returns rows.
+
+    The file is written atomically (:class:`ehafdd._atomic.AtomicWriter`): an exception or a
+    kill mid-way leaves no partial file at ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        Output Parquet file; its folder must exist.
+    chunks : iterator of DataFrame
+        The row blocks, all with the same columns.
+    row_group_rows : int
+        Rows per Parquet row group.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    out = AtomicWriter(path)
     writer = None
     rows = 0
     buf: list[pd.DataFrame] = []
     nbuf = 0
+
+    def flush() -> None:
+        nonlocal writer, rows
+        tab = pa.Table.from_pandas(pd.concat(buf, ignore_index=True), preserve_index=False)
+        writer = writer or pq.ParquetWriter(out.file, tab.schema)
+        writer.write_table(tab, row_group_size=row_group_rows)
+        rows += tab.num_rows
+
     try:
         for ch in chunks:
             buf.append(ch)
             nbuf += len(ch)
             if nbuf >= row_group_rows:
-                tab = pa.Table.from_pandas(pd.concat(buf, ignore_index=True), preserve_index=False)
-                writer = writer or pq.ParquetWriter(str(path), tab.schema)
-                writer.write_table(tab, row_group_size=row_group_rows)
-                rows += tab.num_rows
+                flush()
                 buf, nbuf = [], 0
         if buf:
-            tab = pa.Table.from_pandas(pd.concat(buf, ignore_index=True), preserve_index=False)
-            writer = writer or pq.ParquetWriter(str(path), tab.schema)
-            writer.write_table(tab, row_group_size=row_group_rows)
-            rows += tab.num_rows
+            flush()
+        if writer is not None:  # no chunks: no file, as no writer was opened
+            writer.close()
+            writer = None
+            out.commit()
     finally:
         if writer is not None:
             writer.close()
+        if not out.done:
+            out.abort()
     return rows
 
 

@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
+from ._atomic import save_figure
 from .errors import DataError, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
 from .filters import EHAModeModel, FilterState
 from .filters._linalg import symmetrize
@@ -1489,7 +1490,7 @@ class DiagnosisResult:
             ax.set_title(title, fontsize=9)
             ax.legend(fontsize=6, ncol=3)
             if path is not None:
-                ax.figure.savefig(path, dpi=110)
+                save_figure(ax.figure, path, dpi=110)
             return ax
         if ax is None:
             fig, grid = plt.subplots(n, 1, figsize=(9, 1.2 * n + 1), sharex=True, squeeze=False)
@@ -1511,7 +1512,7 @@ class DiagnosisResult:
         if ax is None:
             fig.tight_layout()
         if path is not None:
-            fig.savefig(path, dpi=110)
+            save_figure(fig, path, dpi=110)
         return axes
 
 

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._atomic import save_figure
 from .errors import ParameterError
 from .schema import DECISION_UNKNOWN
 
@@ -311,7 +312,7 @@ class NoveltyResult:
         ax.set_ylabel("NIS")
         ax.legend(loc="upper right", fontsize=8)
         if path is not None:
-            fig.savefig(path, dpi=120)
+            save_figure(fig, path, dpi=120)
             plt.close(fig)
         return fig
 

@@ -62,6 +62,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ._atomic import atomic_path, save_figure
 from .errors import EhafddError, ParameterError
 from .params import EHAParams
 
@@ -612,8 +613,6 @@ def write_table(df: pd.DataFrame, path: str | os.PathLike[str], grid: SweepGrid 
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from ._atomic import atomic_path
-
     out = Path(path)
     suffix = out.suffix.lower()
     if suffix not in (".parquet", ".csv"):
@@ -693,5 +692,5 @@ def plot_sweep(df: pd.DataFrame, path: str | os.PathLike[str] | None = None) -> 
     fig.suptitle(f"ehafdd sweep: {len(df)} runs, {n_seeds} seed(s) per point (mean +- std)", fontsize=9)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
     return fig

@@ -27,6 +27,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from .._atomic import save_figure
 from ..errors import ParameterError
 from ..identify.experiments import chirp_scenarios
 from ..identify.frequency import frequency_response
@@ -198,6 +199,6 @@ def figure_table_5_8(path: str, rig: RigParams | None = None, params: EHAParams 
     ax[1].set_xlabel("condition (Table 4-3)")
     ax[1].set_ylabel("rel. error [%] (band 25 %)")
     ax[1].grid(alpha=0.3)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._atomic import save_figure
 from ..plant._kernel import friction_force, leak_flow
 from ..plant.rig import RigParams
 from ..plant.steady import rig_steady_state
@@ -626,7 +627,7 @@ def figures(folder: str, rig: RigParams | None = None) -> list[str]:
 
     def save(fig: Any, name: str) -> None:
         path = os.path.join(folder, name)
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
         plt.close(fig)
         paths.append(path)
 

@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from .._atomic import atomic_write_text, write_csv
 from ..errors import EhafddError
 from ._common import add_command, add_params_option, get_params, print_json
 
@@ -158,15 +159,12 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
     summary = res.to_dict()
     if out is not None:
-        from .._atomic import atomic_path
         from ._common import to_json
 
         out.mkdir(parents=True, exist_ok=True)
-        with atomic_path(out / "summary.json") as tmp:
-            Path(tmp).write_text(to_json(summary) + "\n", encoding="utf-8")
+        atomic_write_text(out / "summary.json", to_json(summary) + "\n")
         for by in ("kind", "condition", "scenario"):
-            with atomic_path(out / f"by_{by}.csv") as tmp:
-                res.to_pandas(by).to_csv(tmp, index=False)
+            write_csv(res.to_pandas(by), out / f"by_{by}.csv")
         import matplotlib.pyplot as plt
 
         plt.close(res.plot(str(out / "benchmark.png")))
@@ -193,7 +191,7 @@ def calibrate(args: argparse.Namespace) -> int:
                      gate_source=args.gate_source)  # fmt: skip
     tab = ch.to_pandas()
     if args.csv:
-        tab.to_csv(args.csv, index=False)
+        write_csv(tab, args.csv)
     row = tab[(tab["config"] == ch.config) & (tab["rule"] == ch.name)].iloc[0].to_dict()
     orow = tab[(tab["config"] == args.oracle) & (tab["rule"] == ch.name)]
     out = {"schema": "ehafdd.evaluate-calibrate/1", "config": ch.config, "rule": ch.rule.to_dict(), "name": ch.name,
@@ -221,7 +219,7 @@ def separability(args: argparse.Namespace) -> int:
 
         plt.close(m.plot(args.plot, names=names))
     if args.csv:
-        m.to_pandas().to_csv(args.csv, index=False)
+        write_csv(m.to_pandas(), args.csv)
     low = m.min_separable_speed()
     if args.json:
         print_json({"schema": "ehafdd.separability/1", "window_s": m.window_s,

@@ -17,6 +17,7 @@ from typing import Any
 
 import pandas as pd
 
+from .._atomic import write_csv
 from ..errors import EhafddError
 from ..params import EHAParams
 from ._common import add_command, add_params_option, check_output, get_params, print_json
@@ -253,7 +254,7 @@ def _tables(args: argparse.Namespace, params: EHAParams) -> int:
         d = Path(args.csv_dir)
         d.mkdir(parents=True, exist_ok=True)
         for k, v in tabs.items():
-            v.to_csv(d / f"{k}.csv", index=False)
+            write_csv(v, d / f"{k}.csv")
     if args.json:
         print_json(
             {"procedure": "tables", "plant": args.plant, **{k: v.to_dict(orient="records") for k, v in tabs.items()}}

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .._atomic import write_csv
 from ..errors import EhafddError
 from ._common import add_command, add_params_option, get_params, print_json
 
@@ -109,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     ev = evaluate_growth(cases, params=params, progress=progress)
     df = ev.to_pandas()
     if out is not None:
-        df.to_csv(out / "scores.csv", index=False)
+        write_csv(df, out / "scores.csv")
         for r in ev.runs:
             r.plot(path=str(out / f"{r.case.name}.png"))
     if args.json:

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .._atomic import atomic_open, save_figure
 from ..decision import PRODUCT_RULE, THESIS_RULE, DecisionRule, condition_levels, decide_all, model_separability_table
 from ..errors import ParameterError
 from .families import DEV_SEEDS, INPUT_KINDS, TEST_SEEDS, FamilySpec, ScenarioSpec, generate_scenario, scenario_specs
@@ -393,7 +394,8 @@ def evaluate_scenario(spec: ScenarioSpec, bench: BenchmarkConfig, params: Any = 
         k = bench.save_decimation
         arrays: dict[str, Any] = {"t": t[::k], "labels": labels[::k], "omega": omega[::k], "kind": spec.kind,
                                   "seed": spec.seed, **saved}  # fmt: skip
-        np.savez_compressed(Path(bench.save_dir) / f"{spec.name}.npz", **arrays)
+        with atomic_open(Path(bench.save_dir) / f"{spec.name}.npz") as fh:
+            np.savez_compressed(fh, **arrays)
     return out
 
 
@@ -685,7 +687,7 @@ class BenchmarkResult:
                      f"{', '.join(map(str, self.seeds))}", fontsize=9)  # fmt: skip
         fig.tight_layout()
         if path is not None:
-            fig.savefig(path, dpi=110)
+            save_figure(fig, path, dpi=110)
         return fig
 
 

@@ -59,6 +59,7 @@ import pandas as pd
 from numpy.typing import NDArray
 from scipy import stats
 
+from .._atomic import save_figure
 from ..decision import SeparabilityTable, window_distance
 from ..errors import ParameterError
 
@@ -254,7 +255,7 @@ class SeparabilityMap:
         ax.legend(loc="upper right", fontsize=7)
         fig.tight_layout()
         if path is not None:
-            fig.savefig(path, dpi=110)
+            save_figure(fig, path, dpi=110)
         return fig
 
 

@@ -35,6 +35,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from .. import reference as ref
+from .._atomic import save_figure
 from ..errors import DataError, IdentifiabilityWarning
 from ..params import ActuatorParams, Condition
 from .runs import require_columns, sample_time
@@ -260,7 +261,7 @@ class BulkModulusResult:
         ax[2].set_xlabel("t [s]")
         fig.tight_layout()
         if path:
-            fig.savefig(path, dpi=110)
+            save_figure(fig, path, dpi=110)
         return fig
 
 

@@ -27,6 +27,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal as _sig
 
+from .._atomic import save_figure
 from ..errors import DataError, SignalError
 from .runs import RAD_S_PER_VOLT, require_columns, sample_time, velocity_of
 
@@ -303,7 +304,7 @@ class LinearityResult:
         ax.legend(fontsize=8)
         fig.tight_layout()
         if path:
-            fig.savefig(path, dpi=110)
+            save_figure(fig, path, dpi=110)
         return fig
 
 

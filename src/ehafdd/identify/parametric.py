@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import linalg, optimize
 from scipy import signal as _sig
 
+from .._atomic import save_figure
 from ..errors import DataError, IdentifiabilityWarning, SignalError
 from ..params import ActuatorParams, Condition
 from ..signals import butter_lowpass
@@ -384,7 +385,7 @@ class OrderTest:
         ax[1].legend()
         fig.tight_layout()
         if path:
-            fig.savefig(path, dpi=110)
+            save_figure(fig, path, dpi=110)
         return fig
 
 

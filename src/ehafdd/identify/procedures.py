@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .._atomic import atomic_write_text
+from .._atomic import save_figure as _save_figure
 from ..errors import DataError, ParameterError
 from ..params import EHAParams, default_params
 from .bulk_modulus import estimate_bulk_modulus
@@ -877,7 +879,6 @@ def save_params(params: EHAParams, path: str | Path) -> Path:
     -------
     Path
     """
-    from .._atomic import atomic_write_text
     from ..params import params_to_toml
 
     out = Path(path)
@@ -893,9 +894,6 @@ def save_figure(ax: Any, path: str | Path) -> None:
     ax : matplotlib Axes
     path : str or Path
     """
-    from .._atomic import atomic_path
-
     fig = ax.figure
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+    _save_figure(fig, path, dpi=110, format="png")
