@@ -46,8 +46,8 @@ def test_fast_equals_reference(params, short_run, strategy, interacting, options
     assert (np.abs(x_r - x_f) / scale).max() < tol
     # mode probabilities moved (the comparison is not trivial)
     assert np.ptp(mu_r[:, 1]) > 0.05
-    d = np.sqrt(np.einsum("nii->ni", ref.P))
-    np.testing.assert_allclose(fast.P / (d[:, :, None] * d[:, None, :]), ref.P / (d[:, :, None] * d[:, None, :]),
+    d = np.sqrt(np.einsum("nii->ni", ref.mode_covariances))
+    np.testing.assert_allclose(fast.mode_covariances / (d[:, :, None] * d[:, None, :]), ref.mode_covariances / (d[:, :, None] * d[:, None, :]),
                                atol=tol)  # fmt: skip
     assert np.array_equal(ref.stats, fast.stats)
 
@@ -98,9 +98,9 @@ def test_consistency_outputs_fast_equal_reference(params, short_run, strategy, i
     # NIS is quadratic in the innovation: a relative difference tol of E gives 2 tol
     np.testing.assert_allclose(nis_f, nis_r, rtol=2 * tol, atol=tol)
     # last sample: eq. (2-51)/(3-27) written out from the carried mode states
-    x = fast.mu @ fast.X
-    dx = fast.X - x
-    P = np.einsum("j,jab->ab", fast.mu, fast.P + dx[:, :, None] * dx[:, None, :])
+    x = fast.mu @ fast.mode_states
+    dx = fast.mode_states - x
+    P = np.einsum("j,jab->ab", fast.mu, fast.mode_covariances + dx[:, :, None] * dx[:, None, :])
     np.testing.assert_allclose(P_f[-1], P, rtol=1e-12, atol=1e-12 * np.abs(P).max())
     np.testing.assert_allclose(x_f[-1], x, rtol=1e-12)
     assert np.all(nis_f >= 0) and np.all(np.linalg.eigvalsh(P_f) > -1e-9 * np.abs(P_f).max())

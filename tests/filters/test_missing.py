@@ -204,7 +204,9 @@ def test_fast_equals_reference_with_masking(params, short_run, strategy, interac
     assert np.array_equal(ref.stats, fast.stats)
     np.testing.assert_array_equal(ref.n_missing, np.isnan(z).sum(axis=0))
     assert ref.n_predict_only == fast.n_predict_only == int(np.isnan(z).all(axis=1).sum()) >= 4
-    np.testing.assert_allclose(fast.E, ref.E, rtol=1e-6, atol=1e-9 * np.abs(ref.E).max())
+    np.testing.assert_allclose(
+        fast.mode_residuals, ref.mode_residuals, rtol=1e-6, atol=1e-9 * np.abs(ref.mode_residuals).max()
+    )
 
 
 def test_nan_rejected_unless_predict(params):
@@ -228,7 +230,7 @@ def test_all_missing_steps_equal_pure_prediction(params, short_run, strategy, in
     z, om = meas.z(spec.kind), meas.omega
     r = IMMRunner(spec, fast=True, interacting=interacting, missing="predict")
     r.process_measurements(om[:200], z[:200])
-    X, P, mu, u = r.X.copy(), r.P.copy(), r.mu.copy(), float(om[199])
+    X, P, mu, u = r.mode_states.copy(), r.mode_covariances.copy(), r.mu.copy(), float(om[199])
     gap = np.full((5, z.shape[1]), np.nan)
     mu_out, _ = r.process_measurements(om[200:205], gap)
     models = [EHAModeModel.of(c, params.actuator) for c in spec.coefficients]
@@ -242,9 +244,11 @@ def test_all_missing_steps_equal_pure_prediction(params, short_run, strategy, in
         mu = cbar
         u = float(om[200 + k])
         np.testing.assert_allclose(mu_out[k], mu, rtol=1e-12, atol=1e-300)
-    np.testing.assert_allclose(r.X, X, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(r.mode_states, X, rtol=1e-10, atol=1e-14)
     d = np.sqrt(np.einsum("nii->ni", P))
-    np.testing.assert_allclose(r.P / (d[:, :, None] * d[:, None, :]), P / (d[:, :, None] * d[:, None, :]), atol=1e-10)
+    np.testing.assert_allclose(
+        r.mode_covariances / (d[:, :, None] * d[:, None, :]), P / (d[:, :, None] * d[:, None, :]), atol=1e-10
+    )
     assert r.n_predict_only == 5
 
 
@@ -264,8 +268,9 @@ def test_five_percent_dropouts_stay_finite_spd_and_close(params, short_run, stra
         mu_a, x_a = full.process_measurements(m_full.omega, m_full.z(spec.kind))
         mu_b, x_b = drop.process_measurements(m_drop.omega, m_drop.z(spec.kind))
         assert np.all(np.isfinite(mu_b)) and np.all(np.isfinite(x_b))
-        assert np.all(np.linalg.eigvalsh(drop.P / np.sqrt(np.einsum("nii->ni", drop.P))[:, :, None]
-                                         / np.sqrt(np.einsum("nii->ni", drop.P))[:, None, :]) > 0)  # fmt: skip
+        cov = drop.mode_covariances
+        sd = np.sqrt(np.einsum("nii->ni", cov))
+        assert np.all(np.linalg.eigvalsh(cov / sd[:, :, None] / sd[:, None, :]) > 0)
         # the smoothed decision agrees with the full run on most samples, and the mean
         # probability of the true condition changes by little
         sm_a = full.smooth(mu_a)

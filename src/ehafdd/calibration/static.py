@@ -26,13 +26,16 @@ Thesis Tables 4-1, 4-2, 5-2, 5-3, 5-5, 5-6; eqs. 5-9, 5-10, 5-12.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import optimize
 
 from .._atomic import save_figure
+from ..errors import IdentifiabilityWarning
 from ..plant._kernel import friction_force, leak_flow
 from ..plant.rig import RigParams
 from ..plant.steady import rig_steady_state
@@ -226,14 +229,41 @@ def leakage_line_fit(rig: RigParams | None = None, leak_volts: float = 10.0, n: 
 def fit_pump_leakage(rig: RigParams) -> RigParams:
     """Pump cross-port leakage (xi, K_g) so that the normal-condition loss
     xi dP + K_g sqrt(dP) + C_ep dP matches the Table 5-2 normal line over the experiment's
-    dP range (linear least squares; the case drain C_ep is held)."""
+    dP range (linear least squares; the case drain C_ep is held).
+
+    Both conductances are losses and cannot be negative: when the unconstrained solution
+    has a negative one, the non-negative least-squares solution is used instead (the
+    constrained optimum, not a clamp of the unconstrained one) and an
+    :class:`~ehafdd.errors.IdentifiabilityWarning` names the values.
+
+    Parameters
+    ----------
+    rig : RigParams
+        The rig whose case drain and orifice transition are held.
+
+    References
+    ----------
+    Table 5-2 (normal leakage line Lt, QL0) and eq. (5-10).
+    """
     _, _, lt, q0 = TABLE_5_2[0]
     dp = np.linspace(*LEAKAGE_DP_RANGE_PA, 50)
     target = lt * dp + q0 - rig.case_drain * dp
     sq = dp / (dp * dp + rig.orifice_transition_pa**2) ** 0.25
     X = np.column_stack([dp, sq])
     (xi, kg), *_ = np.linalg.lstsq(X, target, rcond=None)
-    return rig.replace(pump_crossport_laminar=float(max(xi, 0.0)), pump_crossport_orifice=float(max(kg, 0.0)))
+    if xi < 0.0 or kg < 0.0:
+        # columns scaled to unit norm so that NNLS works on comparable magnitudes
+        scale = np.linalg.norm(X, axis=0)
+        sol, _ = optimize.nnls(X / scale, target)
+        warnings.warn(
+            f"pump cross-port leakage fit: the least-squares conductances (xi = {xi:.4g} m^3/(s Pa), "
+            f"K_g = {kg:.4g}) include a negative one; using the non-negative fit xi = {sol[0] / scale[0]:.4g}, "
+            f"K_g = {sol[1] / scale[1]:.4g} (check the case drain against Table 5-2)",
+            IdentifiabilityWarning,
+            stacklevel=2,
+        )
+        xi, kg = sol / scale
+    return rig.replace(pump_crossport_laminar=float(xi), pump_crossport_orifice=float(kg))
 
 
 def fit_leak_valve(rig: RigParams, verbose: bool = False) -> RigParams:

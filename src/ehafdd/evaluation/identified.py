@@ -19,10 +19,13 @@ without their noise).  Everything else of the parameter set is kept.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from ..errors import IdentifiabilityWarning
 
 __all__ = ["IDENTIFICATION_SPEEDS_RAD_S", "steady_points", "plant_identified_params"]
 
@@ -41,6 +44,24 @@ def steady_points(
         ss = rig_steady_state(float(w), leak_volts, friction_volts, rig=rig)
         rows.append({"omega_cmd": float(w), "velocity_m_s": ss.velocity_m_s, "delta_p_pa": ss.delta_p_pa})
     return pd.DataFrame(rows)
+
+
+def _at_least_zero(value: float, level: str, symbol: str, unit: str) -> float:
+    """``value``, or 0 with an :class:`~ehafdd.errors.IdentifiabilityWarning` when the fit is negative.
+
+    A negative leakage coefficient or offset has no physical meaning (eq. 5-10 is a loss);
+    the benchmark still needs a bank, so the value is set to its physical bound, and the
+    warning names the level and the fitted value so that nothing is changed silently.
+    """
+    if value >= 0.0:
+        return float(value)
+    warnings.warn(
+        f"plant-identified parameters: leakage level {level!r}: fitted {symbol} = {value:.4g} {unit} is negative "
+        "(the line of eq. 5-10 does not fit the plant's steady points); set to 0",
+        IdentifiabilityWarning,
+        stacklevel=3,
+    )
+    return 0.0
 
 
 def plant_identified_params(
@@ -64,7 +85,10 @@ def plant_identified_params(
     for name, lvl in p.leakage.items():
         pts = pd.concat([steady_points(lvl.valve_volts, fv, speeds_rad_s, rig) for fv in fric_volts], ignore_index=True)
         fit = fit_leakage(pts, act, level=name)
-        leak[name] = dataclasses.replace(lvl, coefficient=max(fit.coefficient, 0.0), offset=max(fit.offset, 0.0))
+        leak[name] = dataclasses.replace(
+            lvl, coefficient=_at_least_zero(fit.coefficient, name, "Lt", "m^3/(s Pa)"),
+            offset=_at_least_zero(fit.offset, name, "QL0", "m^3/s"),
+        )  # fmt: skip
     fric = {}
     for name, lvl in p.friction.items():
         ff = fit_friction(steady_points(normal_leak, lvl.valve_volts, speeds_rad_s, rig), act, level=name)

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .rig import FIELD_NAMES
+from ..params import RIG_CONSTANT_NAMES as FIELD_NAMES
 
 #: The RigParams field order the compiled code was written for.  numba's on-disk cache is
 #: keyed on this file, not on the values of the globals below, so a change of RigParams must

@@ -69,6 +69,7 @@ from numpy.typing import NDArray
 
 from ..errors import ParameterError
 from ..params import RIG_CONSTANT_NAMES, ActuatorParams, EHAParams, default_params, suggest
+from ._kernel import crossport_flow, friction_area, friction_force, leak_area, leak_flow
 
 __all__ = [
     "RigParams",
@@ -251,20 +252,14 @@ class RigParams:
 
     def leak_area_m2(self, volts: NDArray[np.float64] | float) -> NDArray[np.float64]:
         """Open area A_L(V) of the leakage needle valve [m^2]."""
-        from ._kernel import leak_area
-
         return np.vectorize(lambda u: leak_area(float(u), self.vector()))(np.asarray(volts, dtype=float))
 
     def friction_area_m2(self, volts: NDArray[np.float64] | float) -> NDArray[np.float64]:
         """Open area A_F(V) of the friction throttling valve [m^2]."""
-        from ._kernel import friction_area
-
         return np.vectorize(lambda u: friction_area(float(u), self.vector()))(np.asarray(volts, dtype=float))
 
     def friction_force(self, velocity: NDArray[np.float64] | float, friction_volts: float) -> NDArray[np.float64]:
         """Total friction force F_f(v) on the piston [N] (seals plus friction cylinder)."""
-        from ._kernel import friction_force
-
         p = self.vector()
         return np.vectorize(lambda u: friction_force(float(u), float(friction_volts), p))(
             np.asarray(velocity, dtype=float)
@@ -272,15 +267,11 @@ class RigParams:
 
     def leak_valve_flow(self, delta_p_pa: NDArray[np.float64] | float, leak_volts: float) -> NDArray[np.float64]:
         """Flow through the leakage needle valve from chamber a to b [m^3/s]."""
-        from ._kernel import leak_flow
-
         p = self.vector()
         return np.vectorize(lambda u: leak_flow(float(u), float(leak_volts), p))(np.asarray(delta_p_pa, dtype=float))
 
     def pump_leakage_flow(self, delta_p_pa: NDArray[np.float64] | float) -> NDArray[np.float64]:
         """Pump cross-port leakage from port a to b [m^3/s] (case drain excluded)."""
-        from ._kernel import crossport_flow
-
         p = self.vector()
         return np.vectorize(lambda u: crossport_flow(float(u), p))(np.asarray(delta_p_pa, dtype=float))
 
