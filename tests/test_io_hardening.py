@@ -510,7 +510,8 @@ def test_sigkill_mid_simulate_leaves_only_a_temporary_that_the_next_run_removes(
 
 
 def test_math_sanity_of_the_limits():
-    assert math.isclose(STROKE, 1.08e-3 / 1.52e-3, rel_tol=1e-3)
+    # half the calibrated rig's 1.35 m stroke plus the sensor's 1 % band, below V0 / A
+    assert math.isclose(STROKE, 0.5 * 1.35 * 1.01, rel_tol=1e-12) and STROKE < 1.08e-3 / 1.52e-3
     assert math.isclose(PRESSURE_FULL_SCALE_PA, 2500 * 6894.757293168, rel_tol=1e-12)
     with pytest.raises(ScenarioError):
         from ehafdd.scenarios import scenario_from_dict

@@ -8,10 +8,13 @@ sensor could have produced it --
 * a chamber pressure beyond the +-2500 psi full scale of the transducers (Section 4.1)
   by more than their 1 % error band, a differential pressure beyond twice that;
 * a speed command beyond the motor's range, 3000 RPM (the +-10 V command scale) + 5 %;
-* a position farther from mid-stroke than the stroke limit.  The thesis states no
-  stroke; the filter model's chamber volumes ``V0 +- A x`` (eqs. 5-3/5-4, 6-4) stay
-  positive only while ``|x| < V0 / A`` (0.711 m with the thesis parameters), so that
-  bound is the default limit; :class:`ChannelLimits` ``stroke_m`` sets a rig's real one.
+* a position farther from mid-stroke than the stroke limit: half the actuator's stroke
+  plus the position sensor's 1 % error band (:func:`stroke_limit`), where the stroke is
+  known -- the parameter file's ``[rig] stroke``, or the calibrated rig's 1.35 m for the
+  Table 6-1 geometry (+-0.682 m) -- and never more than ``V0 / A``.  Without a known
+  stroke that bound is the limit: the filter model's chamber volumes ``V0 +- A x``
+  (eqs. 5-3/5-4, 6-4) stay positive only while ``|x| < V0 / A`` (0.711 m with the thesis
+  parameters).  :class:`ChannelLimits` ``stroke_m`` sets a limit directly.
 
 Readings that are wrong but possible -- a bias, a drift, a stuck value, a glitch inside
 the full scale -- pass: they are for the diagnosis to see, not for the reader to hide.
@@ -48,6 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import DataError
+from .params import CALIBRATED_RIG_STROKE_M, default_params
 
 __all__ = [
     "PSI_PA",
@@ -57,6 +61,8 @@ __all__ = [
     "JITTER_TOL",
     "MAX_SAMPLE_RATE_HZ",
     "ChannelLimits",
+    "POSITION_MARGIN",
+    "stroke_limit",
     "first_violation",
     "check_channels",
     "check_sampling",
@@ -92,9 +98,9 @@ class ChannelLimits:
     speed_limit_rad_s : float
         Largest speed command a working drive accepts [rad/s]; default 3000 RPM + 5 %.
     stroke_m : float or None
-        Stroke limit [m]: largest ``|position|`` from mid-stroke, largest position span
-        and largest sample-to-sample jump.  None means ``V0 / A`` of the parameters
-        (where the filter model's chamber volumes stay positive).
+        Stroke limit [m]: largest ``|position|`` from mid-stroke.  None means
+        :func:`stroke_limit` of the parameters (half the known stroke plus 1 %, else
+        ``V0 / A``).
     n_conditions : int
         Condition labels must be integers in ``1..n_conditions``.
     """
@@ -116,21 +122,16 @@ class ChannelLimits:
                 raise DataError(f"limits.{name}: must be > 0, got {v!r}")
 
     def stroke(self, params: Any = None) -> float:
-        """The stroke limit [m]: ``stroke_m``, else ``V0 / A`` of ``params`` (default: thesis).
+        """The stroke limit [m]: ``stroke_m``, else :func:`stroke_limit` of ``params`` (default: thesis).
 
         Parameters
         ----------
         params : EHAParams, optional
-            Parameters whose chamber volume and piston area give ``V0 / A``.
+            Parameters giving the stroke (``[rig] stroke``) and ``V0 / A``.
         """
         if self.stroke_m is not None:
             return float(self.stroke_m)
-        if params is None:
-            from .params import default_params
-
-            params = default_params()
-        act = params.actuator
-        return float(act.chamber_volume / act.piston_area)
+        return stroke_limit(params)
 
     def bound(self, canon: str, stroke_m: float) -> tuple[float, str] | None:
         """Largest admissible ``|value|`` of channel ``canon`` and its description (None: unbounded).
@@ -153,6 +154,52 @@ class ChannelLimits:
         if canon == "position_m":
             return stroke_m, f"the {stroke_m:.4g} m stroke limit from mid-stroke"
         return None
+
+
+#: Error band of the position sensor, relative to the half stroke: a reading at an end stop
+#: (the simulator's contact spring gives way by about 0.05 mm at the relief pressure) plus
+#: the sensor's error stays inside it.
+POSITION_MARGIN = 0.01
+
+
+def stroke_limit(params: Any = None) -> float:
+    """Largest ``|position|`` from mid-stroke [m] a working position sensor can read.
+
+    Half the actuator's stroke times ``1 + POSITION_MARGIN`` where the stroke is known:
+    the parameter file's ``[rig] stroke``, else the calibrated rig's
+    :data:`~ehafdd.params.CALIBRATED_RIG_STROKE_M` when the actuator has the Table 6-1
+    chamber volume and piston area (the rig was built for that geometry).  Never more
+    than ``V0 / A``, where the chamber volumes ``V0 -+ A x`` of eqs. (5-3)/(5-4) reach
+    zero; that is also the limit when the stroke is unknown (another geometry, or a
+    ``[rig] stroke`` of 0, meaning no end stops).
+
+    Parameters
+    ----------
+    params : EHAParams, optional
+        Default: the thesis parameters.
+
+    References
+    ----------
+    Eqs. (5-3), (5-4) (chamber volumes) and Table 6-1 (V0, A).
+
+    Examples
+    --------
+    >>> round(stroke_limit(), 4)  # the calibrated rig: 1.35 m / 2 + 1 %
+    0.6818
+    """
+    thesis = default_params()
+    p = thesis if params is None else params
+    act = p.actuator
+    v0a = float(act.chamber_volume / act.piston_area)
+    full = p.rig.get("stroke")
+    if full is None and (act.chamber_volume, act.piston_area) == (
+        thesis.actuator.chamber_volume,
+        thesis.actuator.piston_area,
+    ):
+        full = CALIBRATED_RIG_STROKE_M
+    if not full:
+        return v0a
+    return min(0.5 * float(full) * (1.0 + POSITION_MARGIN), v0a)
 
 
 def first_violation(

@@ -57,6 +57,7 @@ __all__ = [
     "ACTUATOR_COLUMNS",
     "actuator_vector",
     "RIG_CONSTANT_NAMES",
+    "CALIBRATED_RIG_STROKE_M",
     "suggest",
 ]
 
@@ -124,6 +125,10 @@ RIG_CONSTANT_NAMES = (
     "air_fraction", "air_reference_pressure", "air_polytropic_index", "aux_chamber_volume", "aux_bulk_modulus",
     "stroke", "end_stop_stiffness", "end_stop_damping",
 )  # fmt: skip
+#: Total piston stroke of the calibrated rig [m] (the default of ``RigParams.stroke``): end
+#: stops at +-0.675 m about mid-stroke, 95 % of the V0 / A = 0.7105 m the Table 6-1 chamber
+#: volume allows.  The thesis states no stroke; this is the simulator's.
+CALIBRATED_RIG_STROKE_M = 1.35
 
 
 def suggest(name: str, known: Sequence[str]) -> str:

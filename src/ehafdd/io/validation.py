@@ -10,9 +10,8 @@ The checks, in order (see ``docs/data-formats.md``):
    :data:`~ehafdd.channels.JITTER_TOL` of the median step, unless a resampling rate is
    given, which linearly interpolates onto a uniform grid;
 4. the channel rule of :mod:`ehafdd.channels`: refuse only what no working sensor can
-   produce (beyond the sensors' full scale, the motor's range or the stroke limit);
-   position span and sample-to-sample jumps within the stroke limit; condition labels
-   integers 1..n_conditions;
+   produce (beyond the sensors' full scale, the motor's range or the stroke limit from
+   mid-stroke); condition labels integers 1..n_conditions;
 5. long enough (:func:`min_filter_samples`, :func:`min_diagnosis_samples`).
 
 State is carried from chunk to chunk (:class:`Validator`), so a file read in chunks is
@@ -157,10 +156,7 @@ class _StreamState:
 
     rows: int = 0  # source rows seen so far
     last_t: float | None = None
-    last_x: float | None = None
     dt_ref: float | None = None
-    x_min: float = math.inf
-    x_max: float = -math.inf
     missing: dict[str, int] = field(default_factory=dict)
     epoch_ns: int | None = None  # first time stamp of a date-time 't' column [ns since 1970]
     # resampling: grid t0 + k / fs, next k, last source sample kept for interpolation
@@ -410,40 +406,9 @@ class Validator:
             if hit is not None:
                 i, what = hit
                 raise self.fail(canon, f"{what} at {_fmt_row(row0 + i)}")
-        x = out["position_m"]
-        st = self.st
-        full = x if st.last_x is None else np.concatenate(([st.last_x], x))
-        off = row0 if st.last_x is None else row0 - 1
-        if full.size > 1:
-            # jumps between consecutive valid samples (NaNs are skipped)
-            ok = np.flatnonzero(~np.isnan(full))
-            if ok.size > 1:
-                jumps = np.abs(np.diff(full[ok]))
-                bad = jumps > self.stroke
-                if bad.any():
-                    j = int(np.argmax(bad))
-                    raise self.fail(
-                        "position_m",
-                        f"position jumps by {jumps[j]:.6g} m, more than the {self.stroke:.4g} m stroke limit "
-                        f"(wrong unit?), at {_fmt_row(off + int(ok[j + 1]))}",
-                    )
-        valid = ~np.isnan(x)
-        if valid.any():
-            run_max = np.maximum.accumulate(np.where(valid, x, -np.inf))
-            run_min = np.minimum.accumulate(np.where(valid, x, np.inf))
-            run_max = np.maximum(run_max, st.x_max)
-            run_min = np.minimum(run_min, st.x_min)
-            with np.errstate(invalid="ignore"):
-                over = (run_max - run_min) > self.stroke
-            if over.any():
-                i = int(np.argmax(over))
-                raise self.fail(
-                    "position_m",
-                    f"position spans {run_max[i] - run_min[i]:.6g} m, more than the {self.stroke:.4g} m stroke "
-                    f"limit (wrong unit?), at {_fmt_row(row0 + i)}",
-                )
-            st.x_max, st.x_min = float(run_max[-1]), float(run_min[-1])
-            st.last_x = float(x[np.flatnonzero(valid)[-1]])
+        # No separate span or jump check: with every |x| within the limit from mid-stroke, a
+        # span or a jump (a glitch inside the full scale) is at most twice it, which a working
+        # sensor can read; a log in the wrong unit or with an offset fails the |x| check.
 
     def _resample(self, df: pd.DataFrame) -> pd.DataFrame:
         """Linear interpolation onto ``t0 + k / fs`` (labels: previous sample), carried across chunks."""

@@ -68,7 +68,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError
-from ..params import RIG_CONSTANT_NAMES, ActuatorParams, EHAParams, default_params, suggest
+from ..params import (
+    CALIBRATED_RIG_STROKE_M,
+    RIG_CONSTANT_NAMES,
+    ActuatorParams,
+    EHAParams,
+    default_params,
+    suggest,
+)
 from ._kernel import crossport_flow, friction_area, friction_force, leak_area, leak_flow
 
 __all__ = [
@@ -214,7 +221,7 @@ class RigParams:
     air_polytropic_index: float = 1.4
     aux_chamber_volume: float = 1.08e-3
     aux_bulk_modulus: float = 150000000.0
-    stroke: float = 1.35
+    stroke: float = CALIBRATED_RIG_STROKE_M
     end_stop_stiffness: float = 1.0e8
     end_stop_damping: float = 1.0e5
 
