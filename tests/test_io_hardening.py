@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 from ehafdd._atomic import AtomicWriter, atomic_open, atomic_write_text, check_output_path, remove_stale_temps
 from ehafdd._json import dumps, jsonable
-from ehafdd._progress import Stages, kernels_cold
+from ehafdd._progress import Stages
 from ehafdd.channels import PRESSURE_FULL_SCALE_PA, ChannelLimits, check_channels
 from ehafdd.cli import main
 from ehafdd.errors import DataError, OutputError, ScenarioError
@@ -459,19 +459,6 @@ def test_stages_print_one_line_per_finished_stage_when_not_a_terminal():
         st_.start("failing")
         raise RuntimeError
     assert buf.getvalue() == ""  # a failed stage is not reported as done
-
-
-def test_kernels_cold_detects_a_missing_cache(tmp_path, monkeypatch):
-    pkg = tmp_path / "coldpkg"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("")
-    (pkg / "k.py").write_text("x = 1\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    assert kernels_cold("coldpkg.k")
-    cache = pkg / "__pycache__"
-    cache.mkdir()
-    (cache / "k.f-1.py311.nbi").write_bytes(b"")
-    assert not kernels_cold("coldpkg.k")
 
 
 def test_scenario_range_helpers_match_the_whole_run():

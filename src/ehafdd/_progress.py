@@ -7,20 +7,17 @@ duration, so a redirected run is never silent for a whole phase without saying w
 
 The numba kernels are compiled on first use and cached next to their modules (every
 kernel is ``cache=True``), so compiling happens once per install or update.
-:func:`kernels_cold` tells whether that first compilation is still ahead, so that a
-command can say why it pauses.
+:class:`CompileNotice` (on by default in :class:`Stages`) says so when it happens, so that a
+command never pauses without a word.
 """
 
 from __future__ import annotations
 
-import importlib.util
-import os
 import sys
 import time
-from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["Stages", "kernels_cold", "announce_compile"]
+__all__ = ["Stages", "CompileNotice"]
 
 
 class Stages:
@@ -36,6 +33,8 @@ class Stages:
         Default ``sys.stderr``.
     tty : bool, optional
         Force terminal / non-terminal behaviour (default: ``stream.isatty()``).
+    compile_notice : bool
+        While the reporter is entered, say when numba starts compiling (:class:`CompileNotice`).
 
     Examples
     --------
@@ -48,7 +47,14 @@ class Stages:
     ['ehafdd demo: reading: done', 'ehafdd demo: writing: done']
     """
 
-    def __init__(self, command: str, quiet: bool = False, stream: IO[str] | None = None, tty: bool | None = None):
+    def __init__(
+        self,
+        command: str,
+        quiet: bool = False,
+        stream: IO[str] | None = None,
+        tty: bool | None = None,
+        compile_notice: bool = True,
+    ):
         self.command = command
         self.quiet = quiet
         self.stream = stream if stream is not None else sys.stderr
@@ -61,6 +67,7 @@ class Stages:
         self.current: str | None = None
         self.t0 = 0.0
         self.started = time.perf_counter()
+        self._notice = CompileNotice(self) if compile_notice and not quiet else None
 
     def _write(self, text: str) -> None:
         if self.quiet:
@@ -108,78 +115,71 @@ class Stages:
         """Seconds since the reporter was made."""
         return time.perf_counter() - self.started
 
+    @property
+    def compiled(self) -> bool:
+        """Whether numba compiled anything while the reporter was entered."""
+        return self._notice is not None and self._notice.count > 0
+
     def __enter__(self) -> Stages:
+        if self._notice is not None:
+            self._notice.__enter__()
         return self
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if self._notice is not None:
+            self._notice.__exit__(exc_type, exc, tb)
         if exc_type is None:
             self.done()
         else:
             self.current = None
 
 
-def _cache_dirs(origin: Path) -> list[Path]:
-    dirs = [origin.parent / "__pycache__"]
-    env = os.environ.get("NUMBA_CACHE_DIR")
-    if env:
-        dirs.append(Path(env))
-    return dirs
+class CompileNotice:
+    """Say once, when it starts, that numba compiles (a cache miss), through ``stages``.
 
-
-def kernels_cold(*modules: str) -> bool:
-    """True when a module's numba kernels have no cache newer than its source (first run).
-
-    Looks for the cache index files (``<module>.<kernel>-<line>.py<ver>.nbi``) in the
-    module's ``__pycache__`` (and ``NUMBA_CACHE_DIR``) without importing the module.
-
-    Parameters
-    ----------
-    *modules : str
-        Dotted module names holding ``cache=True`` kernels.
-    """
-    for name in modules:
-        try:
-            spec = importlib.util.find_spec(name)
-        except (ImportError, ValueError):
-            continue
-        if spec is None or not spec.origin or not os.path.isfile(spec.origin):
-            continue
-        origin = Path(spec.origin)
-        src_mtime = origin.stat().st_mtime
-        stem = origin.stem + "."
-        fresh = False
-        for d in _cache_dirs(origin):
-            try:
-                entries = list(os.scandir(d)) if d.is_dir() else []
-            except OSError:
-                entries = []
-            for e in entries:
-                if e.name.startswith(stem) and e.name.endswith(".nbi"):
-                    try:
-                        if e.stat().st_mtime >= src_mtime:
-                            fresh = True
-                            break
-                    except OSError:
-                        continue
-            if fresh:
-                break
-        if not fresh:
-            return True
-    return False
-
-
-def announce_compile(stages: Stages, *modules: str) -> None:
-    """Tell the user that the numba kernels of ``modules`` compile now (only on a cold cache).
+    A listener on numba's ``numba:compile`` event, which numba triggers only when it really
+    compiles: a kernel loaded from its on-disk cache (every ehafdd kernel is
+    ``cache=True``) triggers nothing.  So the notice appears exactly on a cold cache (the
+    first run after installing or updating, or after the source of a kernel changed) and
+    never on a warm one, without guessing from cache files.
 
     Parameters
     ----------
     stages : Stages
-        Where to print.
-    *modules : str
-        Dotted module names with ``cache=True`` kernels.
+        Where the notice is printed (:meth:`Stages.note`).
     """
-    if kernels_cold(*modules):
-        stages.note(
-            "compiling the numba kernels (first run after installing or updating ehafdd; "
-            "cached for later runs, this takes up to a minute)"
-        )
+
+    MESSAGE = (
+        "compiling the numba kernels (first run after installing or updating ehafdd; "
+        "cached for later runs, this takes up to a minute)"
+    )
+
+    def __init__(self, stages: Stages):
+        self.stages = stages
+        self.count = 0
+        self._listener: Any = None
+
+    def __enter__(self) -> CompileNotice:
+        from numba.core import event  # numba only when a command runs (``ehafdd --help`` stays fast)
+
+        notice = self
+
+        class _Listener(event.Listener):  # type: ignore[misc]
+            def on_start(self, ev: Any) -> None:
+                notice.count += 1
+                if notice.count == 1:
+                    notice.stages.note(CompileNotice.MESSAGE)
+
+            def on_end(self, ev: Any) -> None:
+                pass
+
+        self._listener = _Listener()
+        event.register("numba:compile", self._listener)
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if self._listener is not None:
+            from numba.core import event
+
+            event.unregister("numba:compile", self._listener)
+            self._listener = None

@@ -640,13 +640,15 @@ def run_benchmark(
 
     # first calls: numba compiles or loads its cache; then steady rounds, every implementation once per
     # round, so that a change in the machine's load affects all of them alike (ratios stay meaningful)
+    say(f"first calls of {len(fast_names)} fast paths (numba compiles or loads its cache)")
     for st in fast_names:
         first[st] = time_fast(specs.get(st, specs_fp), om, zs[st])
         if st in specs:
             time_pipeline(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], p)  # compile / load the caches
     for rnd in range(int(repeats)):
         say(f"round {rnd + 1}/{repeats}: fast path and pipeline {T} steps x {len(fast_names)}"
-            + (f", reference {nref} steps, filterpy {nfp} steps" if rnd < slow_repeats else ""))  # fmt: skip
+            + (f", reference {nref} steps" + (f", filterpy {nfp} steps" if use_fp else "")
+               if rnd < slow_repeats else ""))  # fmt: skip
         for st in fast_names:
             keep("fast:" + st, time_fast(specs.get(st, specs_fp), om, zs[st]), T)
             if st in specs:

@@ -11,7 +11,7 @@ from typing import Any
 
 from .._atomic import check_output_path
 from .._json import dumps
-from .._progress import Stages, announce_compile
+from .._progress import Stages
 from ..errors import EhafddError
 from ..params import EHAParams, default_params, load_params
 
@@ -82,8 +82,11 @@ def check_output(
     return check_output_path(path, option, suffixes, tuple(i for i in inputs if i is not None))
 
 
-def stage_progress(command: str, quiet: bool = False, kernels: tuple[str, ...] = ()) -> Stages:
+def stage_progress(command: str, quiet: bool = False) -> Stages:
     """The phase reporter of a command (:class:`ehafdd._progress.Stages`) on stderr.
+
+    Used as a context manager; while entered it also says when numba compiles (a cold
+    kernel cache), so that a first run never pauses without a word.
 
     Parameters
     ----------
@@ -91,14 +94,8 @@ def stage_progress(command: str, quiet: bool = False, kernels: tuple[str, ...] =
         Command name.
     quiet : bool
         Print nothing.
-    kernels : tuple of str
-        Modules whose numba kernels the command runs: on a cold cache a line says that
-        they compile now.
     """
-    st = Stages(command, quiet=quiet)
-    if kernels:
-        announce_compile(st, *kernels)
-    return st
+    return Stages(command, quiet=quiet)
 
 
 def add_severity_options(p: argparse.ArgumentParser) -> None:

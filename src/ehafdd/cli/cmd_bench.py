@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 from ..errors import EhafddError
-from ._common import add_command, add_params_option, get_params, print_json
+from ._common import add_command, add_params_option, get_params, print_json, stage_progress
 
 EXAMPLES = """\
   ehafdd bench
@@ -63,40 +62,38 @@ def run(args: argparse.Namespace) -> int:
         raise EhafddError(f"--seconds must be > 0, got {args.seconds}")
     if args.repeats < 1:
         raise EhafddError(f"--repeats must be >= 1, got {args.repeats}")
-    show = not args.quiet and sys.stderr.isatty()
-
-    def say(msg: str) -> None:
-        if show:
-            sys.stderr.write(f"  {msg}\n")
-            sys.stderr.flush()
-
     strategies = tuple(args.strategies) if args.strategies else BENCH_STRATEGIES
     use_fp = False if args.no_filterpy else filterpy_available()
-    res = run_benchmark(
-        seconds=args.seconds, strategies=strategies, repeats=args.repeats, reference_steps=args.reference_steps,
-        filterpy_steps=args.filterpy_steps, filterpy=use_fp, seed=args.seed, params=params, progress=say,
-    )  # fmt: skip
-    out: dict[str, Any] = res.to_dict()
     cold = None
-    if args.cold_compile:
-        say("compiling the kernels with an empty numba cache (fresh interpreter)")
-        cold = cold_compile_time(strategies)
-        out["cold_compile_time_s"] = cold
     long = None
-    if args.long_log is not None:
-        bar = None
-        if show:
-            from tqdm import tqdm
+    # every phase of the benchmark is a stage: on a terminal announced as it starts, otherwise one
+    # line per finished phase with its duration (and a notice when numba compiles)
+    with stage_progress("bench", quiet=args.quiet) as stage:
+        res = run_benchmark(
+            seconds=args.seconds, strategies=strategies, repeats=args.repeats, reference_steps=args.reference_steps,
+            filterpy_steps=args.filterpy_steps, filterpy=use_fp, seed=args.seed, params=params,
+            progress=stage.start,
+        )  # fmt: skip
+        out: dict[str, Any] = res.to_dict()
+        if args.cold_compile:
+            stage.start("compiling the kernels with an empty numba cache (fresh interpreter)")
+            cold = cold_compile_time(strategies)
+            out["cold_compile_time_s"] = cold
+        if args.long_log is not None:
+            stage.start(f"long log: {args.long_log:g} s of tiled 10 kHz data, {args.long_log_strategy}")
+            bar = None
+            if stage.tty and not args.quiet:
+                from tqdm import tqdm
 
-            bar = tqdm(total=int(round(args.long_log * 1e4)), unit="sample", unit_scale=True, desc="long log",
-                       leave=False)  # fmt: skip
-        try:
-            long = long_log_benchmark(args.long_log, strategy=args.long_log_strategy, params=params,
-                                      on_chunk=bar.update if bar is not None else None)  # fmt: skip
-        finally:
-            if bar is not None:
-                bar.close()
-        out["long_log"] = long.to_dict()
+                bar = tqdm(total=int(round(args.long_log * 1e4)), unit="sample", unit_scale=True, desc="long log",
+                           leave=False)  # fmt: skip
+            try:
+                long = long_log_benchmark(args.long_log, strategy=args.long_log_strategy, params=params,
+                                          on_chunk=bar.update if bar is not None else None)  # fmt: skip
+            finally:
+                if bar is not None:
+                    bar.close()
+            out["long_log"] = long.to_dict()
     if args.json:
         print_json(out)
         return 0

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..errors import EhafddError
-from ._common import add_command, add_params_option, get_params, print_json
+from ._common import add_command, add_params_option, get_params, print_json, stage_progress
 
 EXAMPLES = """\
   ehafdd reproduce all --out runs/full
@@ -61,19 +59,10 @@ def register(sub: Any) -> None:
     p.add_argument("--reference", action="store_true", help="use the NumPy reference IMM instead of the fast path")
     p.add_argument("--no-consistency", action="store_true",
                    help="skip the NEES/NIS scoring (the combined covariance and NIS outputs; ~20 %% faster)")  # fmt: skip
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no phase lines")
     p.add_argument("--json", action="store_true", help="print the summary JSON on stdout")
     add_params_option(p)
     p.set_defaults(func=run)
-
-
-def _stage_printer() -> Callable[[str], None]:
-    """One line per finished stage on stderr (used when stderr is not a terminal)."""
-
-    def emit(msg: str) -> None:
-        print(f"reproduce: {msg}", file=sys.stderr, flush=True)
-
-    return emit
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,12 +90,15 @@ def run(args: argparse.Namespace) -> int:
         interacting=args.bank == "imm",
         consistency=not args.no_consistency,
     )
-    bar = not args.quiet and sys.stderr.isatty()
-    log = _stage_printer() if not args.quiet and not sys.stderr.isatty() else None
-    result = reproduce(cfg, progress=bar, log=log)
-    if log:
-        log("experiments done; writing the report")
-    files = write_outputs(result, out)
+    with stage_progress("reproduce", quiet=args.quiet) as stage:
+        n_seeds = cfg.seeds
+        stage.start(f"running {', '.join(tests)} ({n_seeds} seed{'s' if n_seeds != 1 else ''}, "
+                    f"{len(strategies)} strategies)")  # fmt: skip
+        # on a terminal a progress bar; otherwise one line per finished test of each seed
+        bar = stage.tty and not args.quiet
+        result = reproduce(cfg, progress=bar, log=None if stage.tty else stage.note)
+        stage.start(f"writing the report to {out}")
+        files = write_outputs(result, out)
     summary = ReproductionSummary.read(out / "summary.json")  # what was written, wall time included
     if args.json:
         print_json(jsonable(summary.to_dict()))

@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         noise=not args.no_noise, n_substeps=args.substeps,
     )  # fmt: skip
     keep = max(1, sc.n_samples // 20000) if args.plot else 0
-    with stage_progress("simulate", quiet=args.quiet, kernels=("ehafdd.plant._kernel",)) as stage:
+    with stage_progress("simulate", quiet=args.quiet) as stage:
         stage.start(f"simulating {sc.duration_s:g} s ({sc.n_samples} samples) to {out}")
         out, kept, n = write_run(chunks, out, true_state=not args.no_true_state, keep_every=keep)
         if args.plot and kept is not None:
