@@ -74,6 +74,9 @@ def test_reader_accepts_a_full_stroke_glitch(tmp_path):
     x = np.full(n, 0.01)
     x[100], x[101] = -0.67, 0.67  # within the stroke, a 1.34 m jump
     p = tmp_path / "g.csv"
-    p.write_text("t,omega_cmd,position_m,delta_p_pa\n" + "".join(f"{a:.17g},50.0,{b:.17g},1e5\n" for a, b in zip(t, x)))
+    p.write_text(
+        "t,omega_cmd,position_m,delta_p_pa\n"
+        + "".join(f"{a:.17g},50.0,{b:.17g},1e5\n" for a, b in zip(t, x, strict=True))
+    )
     df = read_log(p)
     np.testing.assert_array_equal(df["position_m"].to_numpy(), x)
