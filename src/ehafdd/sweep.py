@@ -49,6 +49,7 @@ probabilities, :mod:`ehafdd.metrics`):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 import os
@@ -499,46 +500,11 @@ def run_sweep(
         from .plant import check_rig_matches
 
         check_rig_matches(rig, p)
-    cases = grid.cases()
-    total = len(cases)
-    if scheduler in (None, "serial"):
-        rows = []
-        for i, c in enumerate(cases):
-            rows.append(run_case(c, grid, p, rig))
-            if progress is not None:
-                progress(i + 1, total)
-        return _table(rows)
-    try:
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise EhafddError(_DASK_MISSING) from None
-    cluster = None
-    try:
-        if scheduler == "local":
-            nw = int(n_workers) if n_workers else max(os.cpu_count() or 1, 1)
-            if nw < 1:
-                raise ParameterError(f"n_workers must be >= 1, got {n_workers}")
-            cluster = LocalCluster(
-                n_workers=nw, threads_per_worker=1, processes=processes, dashboard_address=None, silence_logs=40
-            )
-            client = Client(cluster)
-        else:
-            try:
-                client = Client(scheduler, timeout=f"{float(connect_timeout_s)}s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise EhafddError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
-        try:
-            futures = client.map(run_case, cases, grid=grid, params=p, rig=rig, pure=False)
-            rows = []
-            for done, fut in enumerate(as_completed(futures), start=1):
-                rows.append(fut.result())
-                if progress is not None:
-                    progress(done, total)
-        finally:
-            client.close()
-    finally:
-        if cluster is not None:
-            cluster.close()
+    # one scheduling implementation: map_tasks (serial or Dask, results in case order)
+    rows = map_tasks(
+        functools.partial(run_case, grid=grid, params=p, rig=rig), grid.cases(), scheduler=scheduler,
+        n_workers=n_workers, processes=processes, progress=progress, connect_timeout_s=connect_timeout_s,
+    )  # fmt: skip
     return _table(rows)
 
 

@@ -18,10 +18,20 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ParameterError
 from ..model import ModelConfig, jacobian_components, step_components
 from ..params import ActuatorParams, Condition, actuator_vector, unpack_mode
 
-__all__ = ["FilterState", "StepInfo", "EHAModeModel", "gaussian_log_likelihood", "mask_missing", "MISSING_R"]
+__all__ = [
+    "FilterState",
+    "StepInfo",
+    "EHAModeModel",
+    "gaussian_log_likelihood",
+    "mask_missing",
+    "MISSING_R",
+    "measurement_model_arrays",
+    "boundary_widths",
+]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 _DEFAULT_CONFIG = ModelConfig()
@@ -77,6 +87,55 @@ class StepInfo:
     gain: NDArray[np.float64]
     log_likelihood: float
     nis: float
+
+
+def measurement_model_arrays(
+    measurement_matrix: ArrayLike, process_noise_cov: ArrayLike, measurement_noise_cov: ArrayLike, full_rank: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """H (m, 4), Q (4, 4) and R (m, m) of a mode filter as float arrays, checked once at construction.
+
+    Parameters
+    ----------
+    measurement_matrix : array_like, shape (m, 4)
+        H.
+    process_noise_cov : array_like, shape (4, 4)
+        Q.
+    measurement_noise_cov : array_like, shape (m, m)
+        R.
+    full_rank : bool
+        Require full row rank of H (the switching-gain filters use its pseudo-inverse).
+
+    Raises
+    ------
+    ParameterError
+    """
+    H = np.array(measurement_matrix, dtype=float)
+    if H.ndim != 2 or H.shape[1] != 4 or (full_rank and np.linalg.matrix_rank(H) != H.shape[0]):
+        what = "a full-rank (m, 4) matrix" if full_rank else "an (m, 4) matrix (4 columns)"
+        raise ParameterError(f"measurement_matrix must be {what}, got shape {H.shape}")
+    m = H.shape[0]
+    Q = np.array(process_noise_cov, dtype=float)
+    R = np.array(measurement_noise_cov, dtype=float)
+    if Q.shape != (4, 4) or R.shape != (m, m):
+        raise ParameterError(f"Q must be (4, 4) and R ({m}, {m}), got {Q.shape} and {R.shape}")
+    return H, Q, R
+
+
+def boundary_widths(name: str, widths: ArrayLike, m: int) -> NDArray[np.float64]:
+    """``widths`` as m positive floats (a switching-gain filter's boundary layer), else ParameterError.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name (for the message).
+    widths : array_like, shape (m,)
+    m : int
+        Number of measured channels.
+    """
+    w = np.array(widths, dtype=float)
+    if w.shape != (m,) or not np.all(w > 0):
+        raise ParameterError(f"{name} must be {m} positive widths, got {w}")
+    return w
 
 
 def gaussian_log_likelihood(maha: float, logdet: float, m: int) -> float:

@@ -51,10 +51,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ParameterError
 from ..model import H_SVSF
 from ._linalg import joseph_update, scaled_cholesky, symmetrize
-from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood, mask_missing
+from .base import (
+    EHAModeModel,
+    FilterState,
+    StepInfo,
+    boundary_widths,
+    gaussian_log_likelihood,
+    mask_missing,
+    measurement_model_arrays,
+)
 
 __all__ = ["SlidingInnovationFilter", "sif_gain", "sif_update"]
 
@@ -141,17 +148,10 @@ class SlidingInnovationFilter:
     R: NDArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        H = np.array(self.measurement_matrix, dtype=float)
-        m = H.shape[0]
-        if H.ndim != 2 or H.shape != (m, 4) or np.linalg.matrix_rank(H) != m:
-            raise ParameterError(f"measurement_matrix must be a full-rank (m, 4) matrix, got shape {H.shape}")
-        delta = np.array(self.delta, dtype=float)
-        if delta.shape != (m,) or not np.all(delta > 0):
-            raise ParameterError(f"delta must be {m} positive widths, got {delta}")
-        Q = np.array(self.process_noise_cov, dtype=float)
-        R = np.array(self.measurement_noise_cov, dtype=float)
-        if Q.shape != (4, 4) or R.shape != (m, m):
-            raise ParameterError(f"Q must be (4, 4) and R ({m}, {m}), got {Q.shape} and {R.shape}")
+        H, Q, R = measurement_model_arrays(
+            self.measurement_matrix, self.process_noise_cov, self.measurement_noise_cov, full_rank=True
+        )
+        delta = boundary_widths("delta", self.delta, H.shape[0])
         object.__setattr__(self, "H", H)
         object.__setattr__(self, "H_pinv", np.linalg.pinv(H))
         object.__setattr__(self, "delta", delta)

@@ -60,7 +60,15 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import ParameterError
 from ..model import H_SVSF
 from ._linalg import joseph_update, scaled_cholesky, symmetrize
-from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood, mask_missing
+from .base import (
+    EHAModeModel,
+    FilterState,
+    StepInfo,
+    boundary_widths,
+    gaussian_log_likelihood,
+    mask_missing,
+    measurement_model_arrays,
+)
 
 __all__ = ["SVSF", "svsf_fbl_gain", "svsf_vbl_widths", "svsf_vbl_gain", "BOUNDARY", "SATURATION", "PSI_SHAPE"]
 
@@ -171,17 +179,10 @@ class SVSF:
             raise ParameterError(f"psi_shape must be one of {PSI_SHAPE}, got {self.psi_shape!r}")
         if not 0.0 <= float(self.memory) < 1.0:
             raise ParameterError(f"memory (gamma) must be in [0, 1), got {self.memory}")
-        H = np.array(self.measurement_matrix, dtype=float)
-        m = H.shape[0]
-        if H.shape != (m, 4) or np.linalg.matrix_rank(H) != m:
-            raise ParameterError(f"measurement_matrix must be a full-rank (m, 4) matrix, got shape {H.shape}")
-        psi = np.array(self.psi, dtype=float)
-        if psi.shape != (m,) or np.any(psi <= 0):
-            raise ParameterError(f"psi must be {m} positive widths, got {psi}")
-        R = np.array(self.measurement_noise_cov, dtype=float)
-        Q = np.array(self.process_noise_cov, dtype=float)
-        if R.shape != (m, m) or Q.shape != (4, 4):
-            raise ParameterError(f"R must be ({m}, {m}) and Q (4, 4), got {R.shape} and {Q.shape}")
+        H, Q, R = measurement_model_arrays(
+            self.measurement_matrix, self.process_noise_cov, self.measurement_noise_cov, full_rank=True
+        )
+        psi = boundary_widths("psi", self.psi, H.shape[0])
         object.__setattr__(self, "H", H)
         object.__setattr__(self, "H_pinv", np.linalg.pinv(H))
         object.__setattr__(self, "psi", psi)

@@ -55,7 +55,14 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import ParameterError
 from ..model import H_EKF
 from ._linalg import joseph_update, scaled_cholesky, symmetrize
-from .base import EHAModeModel, FilterState, StepInfo, gaussian_log_likelihood, mask_missing
+from .base import (
+    EHAModeModel,
+    FilterState,
+    StepInfo,
+    gaussian_log_likelihood,
+    mask_missing,
+    measurement_model_arrays,
+)
 
 __all__ = ["UnscentedKalmanFilter", "SigmaWeights", "sigma_weights", "sigma_points", "unscented_moments"]
 
@@ -192,14 +199,9 @@ class UnscentedKalmanFilter:
     weights: SigmaWeights = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        H = np.array(self.measurement_matrix, dtype=float)
-        if H.ndim != 2 or H.shape[1] != 4:
-            raise ParameterError(f"measurement_matrix must have 4 columns, got shape {H.shape}")
-        m = H.shape[0]
-        Q = np.array(self.process_noise_cov, dtype=float)
-        R = np.array(self.measurement_noise_cov, dtype=float)
-        if Q.shape != (4, 4) or R.shape != (m, m):
-            raise ParameterError(f"Q must be (4, 4) and R ({m}, {m}), got {Q.shape} and {R.shape}")
+        H, Q, R = measurement_model_arrays(
+            self.measurement_matrix, self.process_noise_cov, self.measurement_noise_cov, full_rank=False
+        )
         object.__setattr__(self, "H", H)
         object.__setattr__(self, "Q", Q)
         object.__setattr__(self, "R", R)
