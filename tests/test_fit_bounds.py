@@ -86,3 +86,12 @@ def test_pump_leakage_fit_infeasible_is_the_bounded_optimum(drain_factor):
     # and it is no worse than clamping the unconstrained solution
     clamp = np.maximum(np.linalg.lstsq(X, y, rcond=None)[0], 0.0)
     assert np.linalg.norm(X @ got - y) <= np.linalg.norm(X @ clamp - y) * (1 + 1e-12)
+
+
+def test_joint_parametrisation_round_trips_the_rig():
+    """The one parametrisation of the joint valve/seal fits maps the rig to itself."""
+    rig = RigParams()
+    back = cal._joint_rig(rig, cal._joint_start(rig, min_peak_n=1.0))
+    for name in ("leak_valve_gain", "leak_valve_width_volts", "friction_valve_area", "friction_valve_laminar",
+                 "stribeck_velocity", "seal_static", "seal_coulomb", "leak_valve_crack_volts"):  # fmt: skip
+        assert getattr(back, name) == pytest.approx(getattr(rig, name), rel=1e-14), name

@@ -367,6 +367,37 @@ def _slope_penalty(r: RigParams, v_min: float = STABLE_ABOVE_M_S) -> float:
     return float(max(0.0, -slope.min()) / 100.0)
 
 
+def _joint_rig(rig: RigParams, z: NDArray[np.float64]) -> RigParams:
+    """``rig`` with the 12 jointly fitted valve and seal constants of the vector ``z``
+    (logarithms for the positive scale constants; the Stribeck peak as ``z[10]`` above
+    Coulomb), the parametrisation of :func:`fit_joint` and :func:`fit_relative`."""
+    return rig.replace(
+        leak_valve_gain=float(math.exp(z[0])),
+        leak_valve_crack_volts=float(z[1]),
+        leak_valve_width_volts=float(math.exp(z[2])),
+        leak_valve_exponent=float(z[3]),
+        friction_valve_area=float(math.exp(z[4])),
+        friction_valve_close_volts=float(z[5]),
+        friction_valve_exponent=float(z[6]),
+        friction_valve_laminar=float(math.exp(z[7])),
+        seal_viscous=float(z[8]),
+        seal_coulomb=float(z[9]),
+        seal_static=float(z[9] + z[10]),
+        stribeck_velocity=float(math.exp(z[11])),
+    )
+
+
+def _joint_start(rig: RigParams, min_peak_n: float) -> NDArray[np.float64]:
+    """The vector of :func:`_joint_rig` that reproduces ``rig`` (the fit's start), with a
+    Stribeck peak of at least ``min_peak_n`` above Coulomb."""
+    return np.array(
+        [math.log(rig.leak_valve_gain), rig.leak_valve_crack_volts, math.log(rig.leak_valve_width_volts),
+         rig.leak_valve_exponent, math.log(rig.friction_valve_area), rig.friction_valve_close_volts,
+         rig.friction_valve_exponent, math.log(max(rig.friction_valve_laminar, 1e-14)), rig.seal_viscous,
+         rig.seal_coulomb, max(rig.seal_static - rig.seal_coulomb, min_peak_n), math.log(rig.stribeck_velocity)]
+    )  # fmt: skip
+
+
 def fit_joint(rig: RigParams, verbose: bool = False, stribeck: bool = False) -> RigParams:
     """Leakage valve, friction valve and seal friction fitted together: Table 4-1 velocity
     errors (weight 1 per 0.5 mm/s), Table 5-3 and Table 4-2 (<= 2.3 V) relative dP errors
@@ -382,20 +413,7 @@ def fit_joint(rig: RigParams, verbose: bool = False, stribeck: bool = False) -> 
     t42 = [(v, dp) for v, dp in TABLE_4_2 if v <= TABLE_4_2_FITTED_MAX_VOLTS]
 
     def make(z: NDArray[np.float64]) -> RigParams:
-        return rig.replace(
-            leak_valve_gain=float(math.exp(z[0])),
-            leak_valve_crack_volts=float(z[1]),
-            leak_valve_width_volts=float(math.exp(z[2])),
-            leak_valve_exponent=float(z[3]),
-            friction_valve_area=float(math.exp(z[4])),
-            friction_valve_close_volts=float(z[5]),
-            friction_valve_exponent=float(z[6]),
-            friction_valve_laminar=float(math.exp(z[7])),
-            seal_viscous=float(z[8]),
-            seal_coulomb=float(z[9]),
-            seal_static=float(z[9] + z[10]),
-            stribeck_velocity=float(math.exp(z[11])),
-        )
+        return _joint_rig(rig, z)
 
     def res(z: NDArray[np.float64]) -> NDArray[np.float64]:
         r = make(z)
@@ -414,12 +432,7 @@ def fit_joint(rig: RigParams, verbose: bool = False, stribeck: bool = False) -> 
         out.append(_slope_penalty(r))
         return np.array(out)
 
-    z0 = np.array(
-        [math.log(rig.leak_valve_gain), rig.leak_valve_crack_volts, math.log(rig.leak_valve_width_volts),
-         rig.leak_valve_exponent, math.log(rig.friction_valve_area), rig.friction_valve_close_volts,
-         rig.friction_valve_exponent, math.log(max(rig.friction_valve_laminar, 1e-14)), rig.seal_viscous,
-         rig.seal_coulomb, max(rig.seal_static - rig.seal_coulomb, 1.0), math.log(rig.stribeck_velocity)]
-    )  # fmt: skip
+    z0 = _joint_start(rig, min_peak_n=1.0)
     lo = [-30, 1.8, math.log(0.01), 0.5, math.log(1e-7), 2.5, 1.0, math.log(1e-16), 0.0, 200.0, 0.0, math.log(2e-4)]
     hi = [0, 4.0, math.log(1.0), 8.0, math.log(1e-4), 4.0, 6.0, math.log(1e-9), 1e4, 600.0, 300.0, math.log(2e-2)]
     if not stribeck:
@@ -499,27 +512,9 @@ def fit_relative(
         raise ValueError(f"major_friction must be one of {MAJOR_FRICTION_CHOICES}, got {major_friction!r}")
 
     def make(z: NDArray[np.float64]) -> RigParams:
-        return rig.replace(
-            leak_valve_gain=float(math.exp(z[0])),
-            leak_valve_crack_volts=float(z[1]),
-            leak_valve_width_volts=float(math.exp(z[2])),
-            leak_valve_exponent=float(z[3]),
-            friction_valve_area=float(math.exp(z[4])),
-            friction_valve_close_volts=float(z[5]),
-            friction_valve_exponent=float(z[6]),
-            friction_valve_laminar=float(math.exp(z[7])),
-            seal_viscous=float(z[8]),
-            seal_coulomb=float(z[9]),
-            seal_static=float(z[9] + z[10]),
-            stribeck_velocity=float(math.exp(z[11])),
-        )
+        return _joint_rig(rig, z)
 
-    z0 = np.array(
-        [math.log(rig.leak_valve_gain), rig.leak_valve_crack_volts, math.log(rig.leak_valve_width_volts),
-         rig.leak_valve_exponent, math.log(rig.friction_valve_area), rig.friction_valve_close_volts,
-         rig.friction_valve_exponent, math.log(max(rig.friction_valve_laminar, 1e-14)), rig.seal_viscous,
-         rig.seal_coulomb, max(rig.seal_static - rig.seal_coulomb, 50.0), math.log(rig.stribeck_velocity)]
-    )  # fmt: skip
+    z0 = _joint_start(rig, min_peak_n=50.0)
     lo = [-30, 1.8, math.log(0.01), 0.5, math.log(1e-7), 2.4, 1.0, math.log(1e-16), 0.0, 200.0, 0.0, math.log(2e-4)]
     hi = [0, 4.0, math.log(1.0), 8.0, math.log(1e-4), 4.0, 8.0, math.log(1e-9), 1e4, 600.0, 1500.0,
           math.log(stribeck_velocity_max)]  # fmt: skip
