@@ -51,9 +51,6 @@ ALLOWED = {
     # an append-only JSON-lines event log that a follower reads while it grows: append, not replace
     ("cli/cmd_monitor.py", "run", "open"),
 }
-# Modules whose plots their owner converts in this release (severity, prognosis, degradation);
-# remove an entry once its module is clean (a clean module here is not an error).
-PENDING = {"severity.py", "prognosis.py", "degradation.py"}
 
 
 def _name(node: ast.AST) -> str | None:
@@ -174,7 +171,7 @@ def test_every_file_write_goes_through_the_atomic_writer() -> None:
     bad: list[str] = []
     for path in sorted(SRC.rglob("*.py")):
         rel = path.relative_to(SRC).as_posix()
-        if rel == "_atomic.py" or rel in PENDING:
+        if rel == "_atomic.py":
             continue
         bad += _scan_source(rel, path.read_text(encoding="utf-8"))
     assert not bad, "direct file writes (use ehafdd._atomic.save_figure / write_csv / atomic_open):\n" + "\n".join(bad)
