@@ -65,14 +65,19 @@ def test_positions_inside_the_stroke_pass_and_beyond_it_are_refused(frac, sign, 
         check_channels({"position_m": np.array([0.0, sign * lim * (1 + 1e-6 + frac)])})
 
 
-def test_reader_accepts_a_full_stroke_glitch(tmp_path):
-    """A glitch from one end to the other is a possible sensor fault: it reaches the diagnosis."""
+@pytest.mark.parametrize("kind", ["glitch", "step"])
+def test_reader_accepts_a_full_stroke_glitch_or_step(tmp_path, kind):
+    """A glitch from one end to the other, or a 0.8 m step (a sensor offset fault), is a possible
+    reading: it reaches the diagnosis (a separate jump or span check used to refuse both)."""
     from ehafdd.io import read_log
 
     n = 500
     t = np.arange(n) * 1e-4
     x = np.full(n, 0.01)
-    x[100], x[101] = -0.67, 0.67  # within the stroke, a 1.34 m jump
+    if kind == "glitch":
+        x[100], x[101] = -0.67, 0.67  # within the stroke, a 1.34 m jump
+    else:
+        x = np.where(np.arange(n) < 30, -0.4, 0.4)
     p = tmp_path / "g.csv"
     p.write_text(
         "t,omega_cmd,position_m,delta_p_pa\n"

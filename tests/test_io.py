@@ -230,11 +230,6 @@ def _bad_cases():
         ("mm-as-m", lambda d: d.assign(position_m=d.position_m * 1e3), ["'position_m'", "stroke"]),
         ("beyond-stroke", setv("position_m", 33, 1e200), ["'position_m'", "stroke", "row 33"]),
         ("offset", lambda d: d.assign(position_m=d.position_m + 1e6), ["'position_m'", "stroke", "row 0"]),
-        (
-            "jump",
-            lambda d: d.assign(position_m=np.where(np.arange(len(d)) < 30, -0.4, 0.4)),
-            ["'position_m'", "jumps", "row 30"],
-        ),
         ("label", setv("condition", 40, 10), ["'condition'", "1..9", "row 40"]),
         ("label-frac", lambda d: setv("condition", 41, 2.5)(d.astype({"condition": float})), ["'condition'", "row 41"]),
         ("short", lambda d: d.iloc[:20], ["too short", "20 samples"]),
