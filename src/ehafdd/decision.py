@@ -56,6 +56,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .defaults import PRODUCT, THESIS, DecisionRule
 from .errors import ParameterError
 
 __all__ = [
@@ -69,6 +70,9 @@ __all__ = [
     "condition_levels",
     "marginal_probabilities",
     "decide",
+    "decide_samples",
+    "confirm_samples",
+    "bank_separability_table",
     "decide_condition",
     "decide_levels",
     "count_changes",
@@ -92,63 +96,12 @@ UNKNOWN = -1
 LEVEL_UNDETERMINED = -1
 
 
-@dataclass(frozen=True)
-class DecisionRule:
-    """Parameters of the causal decision rule (module docstring).
-
-    Parameters
-    ----------
-    threshold : float
-        Minimum probability of the most probable class to name it (0 = always name one).
-    hysteresis : float
-        Lead over the decided class a challenger needs to become the candidate.
-    confirm_s : float
-        Time a new candidate must persist before it becomes the decision [s].
-    gate_distance : float
-        Separability gate (:func:`separability_gate`): modes closer than this distance at
-        the current speed are confusable (0 = no gate; 3.29 = 5 % pairwise confusion).
-    gate_window_s : float
-        Window of the gate's distances and of its trailing mean pump speed [s].
-    evidence_nat_s : float
-        Evidence confirmation (0 = off): a challenger c replaces the decided class d once
-        :math:`\\int \\ln(p_c / p_d)\\,dt` since it became the candidate reaches this value
-        [nat s] (and ``confirm_s`` has passed): a CUSUM on the log-probability ratio, fast
-        when the new class is clearly more probable, slow when the two are close.
-    min_speed_rad_s : float
-        Below this trailing mean pump speed (same window) nothing is named: decision and
-        levels undetermined (0 = off).  Near zero speed the conditions differ too little
-        to be told apart (the separability map), whatever a bank's model says.
-    """
-
-    threshold: float = 0.0
-    hysteresis: float = 0.0
-    confirm_s: float = 0.0
-    gate_distance: float = 0.0
-    gate_window_s: float = 0.1
-    min_speed_rad_s: float = 0.0
-    evidence_nat_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name, lo, hi in (("threshold", 0.0, 1.0), ("hysteresis", 0.0, 1.0), ("confirm_s", 0.0, np.inf),
-                             ("gate_distance", 0.0, np.inf), ("gate_window_s", 1e-9, np.inf),
-                             ("min_speed_rad_s", 0.0, np.inf), ("evidence_nat_s", 0.0, np.inf)):  # fmt: skip
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (lo <= float(v) <= hi):
-                raise ParameterError(f"decision rule: {name} must be a number in [{lo}, {hi}], got {v!r}")
-
-    def to_dict(self) -> dict[str, float]:
-        """Plain dict."""
-        return {"threshold": float(self.threshold), "hysteresis": float(self.hysteresis),
-                "confirm_s": float(self.confirm_s), "gate_distance": float(self.gate_distance),
-                "gate_window_s": float(self.gate_window_s), "min_speed_rad_s": float(self.min_speed_rad_s),
-                "evidence_nat_s": float(self.evidence_nat_s)}  # fmt: skip
-
-
-#: The first release's rule: plain argmax (no undetermined, no hysteresis, no delay).
-THESIS_RULE = DecisionRule()
+#: The first release's rule: plain argmax (no undetermined, no hysteresis, no delay); the rule of
+#: :data:`ehafdd.defaults.THESIS`.
+THESIS_RULE = THESIS.rule
 #: The product rule, chosen on the diagnosis benchmark's development seeds
-#: (``ehafdd evaluate calibrate``; docs/evaluation.md): a 200 ms confirmation, no threshold.
-PRODUCT_RULE = DecisionRule(confirm_s=0.2)
+#: (``ehafdd evaluate calibrate``): the rule of :data:`ehafdd.defaults.PRODUCT`.
+PRODUCT_RULE = PRODUCT.rule
 
 
 def _level_index(name: str) -> int:
@@ -226,7 +179,7 @@ def _decide(p, ok, threshold, hysteresis, confirm, evidence, dt, out, state):  #
             if p[k, j] > p[k, best]:
                 best = j
         c = best if (p[k, best] >= threshold and ok[k]) else -1
-        if cur >= 0 and c >= 0 and c != cur and p[k, c] <= p[k, cur] + hysteresis:
+        if cur >= 0 and c >= 0 and c != cur and p[k, c] - p[k, cur] <= hysteresis:
             c = cur
         if cur == -2:
             cur = c
@@ -265,6 +218,78 @@ def new_state() -> NDArray[np.float64]:
     return np.array([-2.0, -2.0, 0.0, 0.0])
 
 
+def decide_samples(
+    p: ArrayLike,
+    threshold: float = 0.0,
+    hysteresis: float = 0.0,
+    confirm: int = 0,
+    evidence_nat_s: float = 0.0,
+    sample_time: float = 1.0,
+    determinable: ArrayLike | None = None,
+    state: NDArray[np.float64] | None = None,
+) -> NDArray[np.int64]:
+    """The decision rule with the confirmation in samples: the one Schmitt trigger of the package.
+
+    :func:`decide` (a :class:`DecisionRule` in seconds), :func:`ehafdd.imm.decide` (the
+    first release's hysteresis and hold) and :func:`ehafdd.metrics.argmax_decisions`
+    (argmax with a margin) are this function.  A challenger c of the decided class d
+    becomes the candidate only when ``p_c - p_d > hysteresis``; it becomes the decision
+    when it has been the candidate for ``confirm + 1`` consecutive samples.
+
+    Parameters
+    ----------
+    p : array_like, shape (T, n)
+        Class probabilities.
+    threshold : float
+        Minimum probability of the most probable class to name it.
+    hysteresis : float
+        Margin, 0 <= h < 1.
+    confirm : int
+        Extra samples a candidate must hold (0: adopted at once).
+    evidence_nat_s : float
+        Evidence confirmation of :class:`DecisionRule` (0 = off).
+    sample_time : float
+        Sample period [s] (the evidence integral's dt).
+    determinable : array_like of bool, shape (T,), optional
+        False where no class may be named.
+    state : ndarray, optional
+        From :func:`new_state`, updated in place (chunked use).
+
+    Returns
+    -------
+    ndarray of int, shape (T,)
+        Column index, -1 where undetermined.
+    """
+    a = _probs(p)
+    if not sample_time > 0:
+        raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
+    if isinstance(confirm, bool) or int(confirm) != confirm or int(confirm) < 0:
+        raise ParameterError(f"confirm must be an integer number of samples >= 0, got {confirm!r}")
+    out = np.empty(a.shape[0], dtype=np.int64)
+    ok = np.ones(a.shape[0], dtype=np.bool_) if determinable is None else np.asarray(determinable, dtype=np.bool_)
+    if ok.shape != (a.shape[0],):
+        raise ParameterError(f"determinable must have shape ({a.shape[0]},), got {ok.shape}")
+    st = new_state() if state is None else state
+    if st.shape != (4,) or st.dtype != np.float64:
+        raise ParameterError("decision state must come from new_state()")
+    _decide(a, ok, float(threshold), float(hysteresis), int(confirm), float(evidence_nat_s), float(sample_time),
+            out, st)  # fmt: skip
+    return out
+
+
+def confirm_samples(rule: DecisionRule, sample_time: float) -> int:
+    """``confirm_s`` of ``rule`` in samples: ``round(confirm_s / sample_time)``.
+
+    Parameters
+    ----------
+    rule : DecisionRule
+    sample_time : float
+    """
+    if not sample_time > 0:
+        raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
+    return int(round(float(rule.confirm_s) / float(sample_time)))
+
+
 def decide(
     p: ArrayLike,
     rule: DecisionRule,
@@ -292,21 +317,9 @@ def decide(
     -------
     ndarray of int, shape (T,)
     """
-    a = _probs(p)
-    if not sample_time > 0:
-        raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
-    out = np.empty(a.shape[0], dtype=np.int64)
-    ok = np.ones(a.shape[0], dtype=np.bool_) if determinable is None else np.asarray(determinable, dtype=np.bool_)
-    if ok.shape != (a.shape[0],):
-        raise ParameterError(f"determinable must have shape ({a.shape[0]},), got {ok.shape}")
-    confirm = int(round(float(rule.confirm_s) / float(sample_time)))
     # a candidate first seen at sample k0 that holds is adopted at k0 + confirm
-    st = new_state() if state is None else state
-    if st.shape != (4,) or st.dtype != np.float64:
-        raise ParameterError("decision state must come from new_state()")
-    _decide(a, ok, float(rule.threshold), float(rule.hysteresis), confirm, float(rule.evidence_nat_s),
-            float(sample_time), out, st)  # fmt: skip
-    return out
+    return decide_samples(p, rule.threshold, rule.hysteresis, confirm_samples(rule, sample_time), rule.evidence_nat_s,
+                          sample_time, determinable, state)  # fmt: skip
 
 
 def decide_condition(
@@ -434,6 +447,24 @@ def model_separability_table(
     return SeparabilityTable(w, d, modes, float(window_s))
 
 
+def bank_separability_table(params: Any, window_s: float) -> SeparabilityTable:
+    """The separability table a product knows: :func:`model_separability_table` of the bank's own model.
+
+    Noise variances from the parameter file's unfiltered SVSF R: position
+    ``var_x = R_vel 2 dt^2`` (the variance a velocity of backward differences implies),
+    ``var_dp = R_dP``.
+
+    Parameters
+    ----------
+    params : EHAParams
+    window_s : float
+    """
+    R = np.asarray(params.filters.measurement_cov("svsf", False))
+    dt = float(params.actuator.sample_time)
+    return model_separability_table(params, var_x=float(R[1, 1]) * 2 * dt * dt, var_dp=float(R[3, 3]),
+                                    window_s=window_s)  # fmt: skip
+
+
 def trailing_mean_abs(x: ArrayLike, window_n: int) -> NDArray[np.float64]:
     """Causal trailing mean of |x| over up to ``window_n`` samples."""
     a = np.abs(np.asarray(x, dtype=float))
@@ -522,6 +553,8 @@ class Decider:
     ----------
     mode_numbers, leak, fric, rule, sample_time, table
         As :func:`decide_all`.
+    levels : bool
+        Also decide the levels (False: :meth:`process` returns None for them).
     """
 
     def __init__(
@@ -532,6 +565,7 @@ class Decider:
         rule: DecisionRule,
         sample_time: float,
         table: SeparabilityTable | None = None,
+        levels: bool = True,
     ) -> None:
         if rule.gate_distance > 0 and table is None:
             raise ParameterError("decision rule with a separability gate needs a separability table")
@@ -541,6 +575,7 @@ class Decider:
         self.rule = rule
         self.sample_time = float(sample_time)
         self.table = table
+        self.levels = bool(levels)
         self._n = max(int(round(rule.gate_window_s / self.sample_time)), 1)
         self._hist = np.zeros(0)
         self._states = (new_state(), new_state(), new_state())
@@ -569,6 +604,8 @@ class Decider:
         idx = decide(a, self.rule, self.sample_time, ok, self._states[0])
         nums = np.asarray(self.mode_numbers, dtype=np.int64)
         dec = np.where(idx >= 0, nums[np.maximum(idx, 0)], UNDETERMINED)
+        if not self.levels:
+            return dec, None, None  # type: ignore[return-value]
         pl, pf = marginal_probabilities(a, self.leak, self.fric)
         dl = decide(pl, self.rule, self.sample_time, lok[0], self._states[1])
         df = decide(pf, self.rule, self.sample_time, lok[1], self._states[2])

@@ -39,6 +39,8 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
+from .decision import Decider, bank_separability_table, condition_levels, confirm_samples, decide_samples
+from .defaults import DecisionRule
 from .errors import DataError, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
 from .filters import EHAModeModel, FilterState
 from .filters._linalg import symmetrize
@@ -519,53 +521,6 @@ def smooth_stream(x: ArrayLike, window: int, offset: int = 0, history: ArrayLike
     return out
 
 
-def _schmitt_py(p: NDArray, state: NDArray, h: float, hold: int) -> NDArray:  # pragma: no cover
-    """Decided columns (0-based) with hysteresis ``h`` and a hold of ``hold`` samples.
-
-    ``state`` = [decision (-1: none yet), candidate (-1: none), count] is updated in place so
-    that the next chunk continues where this one ended.
-    """
-    T, n = p.shape
-    out = np.empty(T, dtype=np.int64)
-    d, cand, count = state[0], state[1], state[2]
-    for k in range(T):
-        c = 0
-        for j in range(1, n):
-            if p[k, j] > p[k, c]:
-                c = j
-        if d < 0:
-            d = c
-        elif c != d and p[k, c] - p[k, d] > h:
-            if c == cand:
-                count += 1
-            else:
-                cand = c
-                count = 1
-            if count > hold:
-                d = c
-                cand = -1
-                count = 0
-        else:
-            cand = -1
-            count = 0
-        out[k] = d
-    state[0], state[1], state[2] = d, cand, count
-    return out
-
-
-_SCHMITT: Any = None
-
-
-def _schmitt(p: NDArray, state: NDArray, h: float, hold: int) -> NDArray:
-    """:func:`_schmitt_py` compiled by numba on first use (``import ehafdd.imm`` does not load numba)."""
-    global _SCHMITT
-    if _SCHMITT is None:
-        import numba
-
-        _SCHMITT = numba.njit(cache=True)(_schmitt_py)
-    return _SCHMITT(p, state, h, hold)  # type: ignore[no-any-return]
-
-
 def _check_decision_rule(hysteresis: float, hold: int) -> tuple[float, int]:
     h = float(hysteresis)
     if not 0.0 <= h < 1.0:
@@ -581,11 +536,12 @@ def decide(
     hysteresis: float = DEFAULT_HYSTERESIS,
     hold: int = 0,
     likelihood_lost: ArrayLike | None = None,
-    state: NDArray[np.int64] | None = None,
+    state: NDArray[np.float64] | None = None,
 ) -> NDArray[np.int64]:
-    """The decided condition of every sample: the rule of ``diagnose`` and ``monitor``.
+    """The decided condition of every sample by the first release's rule (hysteresis and hold).
 
-    The decision moves from the current condition d to the most probable one c of the
+    :func:`ehafdd.decision.decide_samples` (the package's one Schmitt trigger) with no
+    threshold.  The decision moves from the current condition d to the most probable one c of the
     smoothed probabilities only when ``mu_c - mu_d > hysteresis`` for ``hold + 1``
     consecutive samples (a Schmitt trigger on the probability margin, which suppresses
     chattering near ties); the first sample takes the argmax.  Samples whose filters lost
@@ -603,8 +559,9 @@ def decide(
     hold : int
         Extra samples the new condition must keep winning by the margin.
     likelihood_lost : array_like of bool, shape (T,), optional
-    state : ndarray of int64, shape (3,), optional
-        Trigger state carried between chunks (updated in place); ``None`` starts afresh.
+    state : ndarray, optional
+        Trigger state carried between chunks (:func:`ehafdd.decision.new_state`, updated
+        in place); ``None`` starts afresh.
 
     Returns
     -------
@@ -612,11 +569,10 @@ def decide(
     """
     h, hold = _check_decision_rule(hysteresis, hold)
     p = np.ascontiguousarray(np.asarray(smoothed, dtype=float))
-    st = np.array([-1, -1, 0], dtype=np.int64) if state is None else state
     modes = np.asarray(mode_numbers, dtype=np.int64)
     if p.ndim != 2 or p.shape[1] != modes.shape[0]:
         raise ParameterError(f"smoothed must have shape (T, {modes.shape[0]}), got {p.shape}")
-    dec = modes[_schmitt(p, st, h, hold)] if p.shape[0] else np.empty(0, dtype=np.int64)
+    dec = modes[decide_samples(p, 0.0, h, hold, state=state)] if p.shape[0] else np.empty(0, dtype=np.int64)
     if likelihood_lost is not None:
         dec[np.asarray(likelihood_lost, dtype=bool)] = DECISION_UNKNOWN
     return dec
@@ -689,6 +645,13 @@ class IMMRunner:
         Probability margin of the decision rule (:func:`decide`), default 0.1.
     hold : int
         Extra samples a new condition must win before the decision changes (default 0).
+    rule : DecisionRule, optional
+        The whole decision rule (:mod:`ehafdd.decision`: threshold, hysteresis,
+        confirmation, separability gate, minimum speed, evidence); replaces
+        ``hysteresis`` and ``hold`` (default: the rule they describe).
+    levels : bool
+        Also decide the leakage and friction levels (``leakage_level`` /
+        ``friction_level`` of the result) by the same rule.
 
     Examples
     --------
@@ -708,6 +671,8 @@ class IMMRunner:
         consistency: bool = False,
         hysteresis: float = DEFAULT_HYSTERESIS,
         hold: int = 0,
+        rule: DecisionRule | None = None,
+        levels: bool = False,
     ):
         if not isinstance(spec, BankSpec):
             raise ParameterError(f"spec must be a BankSpec, got {type(spec).__name__}")
@@ -721,7 +686,16 @@ class IMMRunner:
         self.smoothing_window = int(smoothing_window)
         if self.smoothing_window < 1:
             raise ParameterError(f"smoothing_window must be >= 1, got {smoothing_window}")
-        self.hysteresis, self.hold = _check_decision_rule(hysteresis, hold)
+        dt = float(spec.params.actuator.sample_time)
+        if rule is None:
+            h, hd = _check_decision_rule(hysteresis, hold)
+            rule = DecisionRule(hysteresis=h, confirm_s=hd * dt)
+        elif not isinstance(rule, DecisionRule):
+            raise ParameterError(f"rule must be a DecisionRule, got {type(rule).__name__}")
+        #: The decision rule (:mod:`ehafdd.decision`).
+        self.rule = rule
+        self.hysteresis, self.hold = _check_decision_rule(rule.hysteresis, confirm_samples(rule, dt))
+        self.levels = bool(levels)
         f = spec.params.filters
         n = len(spec.mode_numbers)
         self.strategy = spec.strategy_record
@@ -741,7 +715,9 @@ class IMMRunner:
         #: Counters: [repaired factorisations, ill-conditioned factorisations, samples without likelihood].
         self.stats = np.zeros(3, dtype=np.int64)
         self._history = np.zeros((0, n))
-        self._decision_state = np.array([-1, -1, 0], dtype=np.int64)
+        lv, fv = condition_levels(spec.params, spec.mode_numbers)
+        table = bank_separability_table(spec.params, rule.gate_window_s) if rule.gate_distance > 0 else None
+        self._decider = Decider(spec.mode_numbers, lv, fv, rule, dt, table, levels=self.levels)
         self._smoothed = 0  # samples smoothed so far (the stream index of the next one)
         self._last_decision: int | None = None
         self._empty_nis = np.empty((0, n))
@@ -1012,10 +988,47 @@ class IMMRunner:
             self._history = np.concatenate([self._history, mu], axis=0)[-keep:]
         return out
 
-    def decide(self, smoothed: NDArray, likelihood_lost: NDArray | None = None) -> NDArray[np.int64]:
-        """Decisions (:func:`decide`) continuing the previous chunks."""
-        return decide(smoothed, self.spec.mode_numbers, self.hysteresis, self.hold, likelihood_lost,
-                      self._decision_state)  # fmt: skip
+    def decide(
+        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None
+    ) -> NDArray[np.int64]:
+        """Decisions continuing the previous chunks (:meth:`decide_all` without the levels)."""
+        return self.decide_all(smoothed, likelihood_lost, omega)[0]
+
+    def decide_all(
+        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None
+    ) -> tuple[NDArray[np.int64], NDArray[np.int8] | None, NDArray[np.int8] | None]:
+        """``decision``, ``leakage_level``, ``friction_level`` by the rule (:class:`ehafdd.decision.Decider`).
+
+        The decision of diagnose, monitor and the library: the rule on the smoothed
+        probabilities, continuing the previous chunks; -1 (unknown, and level -1) where
+        the likelihood was lost.  Levels are None unless the runner decides them.
+
+        Parameters
+        ----------
+        smoothed : ndarray, shape (T, n)
+        likelihood_lost : ndarray of bool, shape (T,), optional
+        omega : ndarray, shape (T,), optional
+            Pump-speed command (needed by a rule with a gate or a minimum speed).
+        """
+        p = np.ascontiguousarray(np.asarray(smoothed, dtype=float))
+        if omega is None:
+            if self.rule.gate_distance > 0 or self.rule.min_speed_rad_s > 0:
+                raise ParameterError("a decision rule with a gate or a minimum speed needs the pump speed")
+            omega = np.zeros(p.shape[0])
+        dec, dl, df = self._decider.process(p, omega)
+        lost = None if likelihood_lost is None else np.asarray(likelihood_lost, dtype=bool)
+        if lost is not None and lost.any():
+            dec[lost] = DECISION_UNKNOWN
+        levels: list[NDArray[np.int8] | None] = []
+        for a in (dl, df):
+            if a is None:
+                levels.append(None)
+                continue
+            a8 = a.astype(np.int8)
+            if lost is not None and lost.any():
+                a8[lost] = -1
+            levels.append(a8)
+        return dec, levels[0], levels[1]
 
     @property
     def decision(self) -> int | None:
@@ -1050,7 +1063,7 @@ class IMMRunner:
     def _result(self, meas: Measurements, labels: NDArray[np.int64] | None, causal: bool) -> DiagnosisResult:
         mu, x, P, nis, lost = self._process(meas.omega, meas.z(self.spec.kind), self.consistency)
         smooth = self.smooth(mu)
-        dec = self.decide(smooth, lost)
+        dec, dl, df = self.decide_all(smooth, lost, meas.omega)
         if dec.shape[0]:
             self._last_decision = int(dec[-1])
         return DiagnosisResult(
@@ -1073,6 +1086,9 @@ class IMMRunner:
             hold=self.hold,
             smoothing_window=self.smoothing_window,
             causal=causal,
+            rule=self.rule,
+            leakage_level=dl,
+            friction_level=df,
         )
 
 
@@ -1183,6 +1199,12 @@ class DiagnosisResult:
         Window of :attr:`final_mode` [s].
     causal : bool
         Causal measurements (as streamed; the default) or zero-phase ones (offline).
+    rule : DecisionRule, optional
+        The decision rule that made :attr:`decision` (None: the one ``hysteresis`` and
+        ``hold`` describe).
+    leakage_level, friction_level : ndarray of int8, shape (T,), optional
+        Level decisions (0 normal, 1 minor, 2 major, -1 undetermined) from the marginal
+        probabilities over the leakage x friction grid, by the same rule.
 
     Notes
     -----
@@ -1211,6 +1233,9 @@ class DiagnosisResult:
     smoothing_window: int = SMOOTHING_WINDOW
     final_window_s: float = FINAL_WINDOW_S
     causal: bool = True
+    rule: DecisionRule | None = None
+    leakage_level: NDArray[np.int8] | None = None
+    friction_level: NDArray[np.int8] | None = None
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -1249,8 +1274,29 @@ class DiagnosisResult:
         if lost.shape != (T,):
             raise ParameterError(f"likelihood_lost must have shape ({T},), got {lost.shape}")
         object.__setattr__(self, "likelihood_lost", lost)
+        for name in ("leakage_level", "friction_level"):
+            v = getattr(self, name)
+            if v is not None:
+                a = np.asarray(v)
+                if a.shape != (T,):
+                    raise ParameterError(f"{name} must have shape ({T},), got {a.shape}")
+                object.__setattr__(self, name, a.astype(np.int8, copy=False))
+        if self.rule is not None and not isinstance(self.rule, DecisionRule):
+            raise ParameterError(f"rule must be a DecisionRule, got {type(self.rule).__name__}")
         if self.decision is None:
-            dec = decide(self.smoothed_probabilities, self.mode_numbers, h, hold, lost)
+            r = self.rule
+            if r is None:
+                dec = decide(self.smoothed_probabilities, self.mode_numbers, h, hold, lost)
+            else:
+                if r.gate_distance > 0 or r.min_speed_rad_s > 0:
+                    raise ParameterError("decision: a rule with a gate or a minimum speed needs the pump speed; "
+                                         "pass the decisions")  # fmt: skip
+                dt = float(np.median(np.diff(t))) if T > 1 else 1.0
+                idx = decide_samples(self.smoothed_probabilities, r.threshold, r.hysteresis, confirm_samples(r, dt),
+                                     r.evidence_nat_s, dt)  # fmt: skip
+                nums = np.asarray(self.mode_numbers, dtype=np.int64)
+                dec = np.where(idx >= 0, nums[np.maximum(idx, 0)], 0)
+                dec[lost] = DECISION_UNKNOWN
         else:
             dec = np.asarray(self.decision)
             if dec.shape != (T,):
@@ -1357,6 +1403,8 @@ class DiagnosisResult:
             nis=sel(self.nis),
             decision=self.decision[index],
             likelihood_lost=self.likelihood_lost[index],
+            leakage_level=sel(self.leakage_level),
+            friction_level=sel(self.friction_level),
         )
 
     def confusion(self, probabilities: str = "smoothed") -> NDArray[np.float64]:
@@ -1415,8 +1463,8 @@ class DiagnosisResult:
 
         Columns t, mu_<i>, mu_smooth_<i> (i = condition number), est_<state>, with the
         consistency outputs ``var_<state>`` (diagonal of the combined covariance) and
-        ``nis_<i>`` (NIS of mode i's filter), then decision, likelihood_lost and, with
-        labels, condition.
+        ``nis_<i>`` (NIS of mode i's filter), then decision, likelihood_lost, with
+        labels condition, and with level decisions leakage_level and friction_level.
         """
         data: dict[str, Any] = {"t": self.t}
         for c, col in zip(self.mode_numbers, self.mode_probabilities.T, strict=True):
@@ -1435,6 +1483,9 @@ class DiagnosisResult:
         data["likelihood_lost"] = self.likelihood_lost
         if self.condition is not None:
             data["condition"] = self.condition
+        if self.leakage_level is not None and self.friction_level is not None:
+            data["leakage_level"] = self.leakage_level
+            data["friction_level"] = self.friction_level
         return pd.DataFrame(data)
 
     def true_mode_nis(self) -> NDArray[np.float64]:
@@ -1536,6 +1587,8 @@ def diagnose(
     hysteresis: float = DEFAULT_HYSTERESIS,
     hold: int = 0,
     final_window_s: float = FINAL_WINDOW_S,
+    rule: DecisionRule | None = None,
+    levels: bool = False,
 ) -> DiagnosisResult:
     """Run one FDD strategy on a whole run table.
 
@@ -1578,9 +1631,13 @@ def diagnose(
         Also return the combined covariance (T, 4, 4) and the per-mode NIS (T, n)
         (``DiagnosisResult.covariance`` / ``.nis``, :meth:`IMMRunner.process_measurements_full`).
     hysteresis, hold : float, int
-        Decision rule (:func:`decide`).
+        Decision rule of the first release (:func:`decide`), when ``rule`` is not given.
     final_window_s : float
         Window of ``DiagnosisResult.final_mode`` [s].
+    rule : DecisionRule, optional
+        The decision rule (:mod:`ehafdd.decision`; e.g. ``ehafdd.defaults.PRODUCT.rule``).
+    levels : bool
+        Also decide ``leakage_level`` and ``friction_level``.
 
     Returns
     -------
@@ -1593,7 +1650,7 @@ def diagnose(
     )  # fmt: skip
     runner = IMMRunner(spec, fast=fast, interacting=interacting, cutoff_hz=cutoff_hz,
                        smoothing_window=smoothing_window, missing=missing, consistency=consistency,
-                       hysteresis=hysteresis, hold=hold)  # fmt: skip
+                       hysteresis=hysteresis, hold=hold, rule=rule, levels=levels)  # fmt: skip
     if not isinstance(run_df, pd.DataFrame):
         raise DataError(f"run must be a pandas DataFrame, got {type(run_df).__name__}")
     labels = _labels(run_df, spec.mode_numbers)
@@ -1624,6 +1681,7 @@ def diagnose(
     mu = np.concatenate(mus)
     smoothed = runner.smooth(mu)
     lost_all = np.concatenate(losts)
+    dec, dl, df = runner.decide_all(smoothed, lost_all, meas.omega)
     return DiagnosisResult(
         t=meas.t,
         mode_probabilities=mu,
@@ -1638,11 +1696,14 @@ def diagnose(
         missing=runner.missing_counts(),
         covariance=np.concatenate(Ps) if consistency else None,
         nis=np.concatenate(niss) if consistency else None,
-        decision=runner.decide(smoothed, lost_all),
+        decision=dec,
         likelihood_lost=lost_all,
         hysteresis=runner.hysteresis,
         hold=runner.hold,
         smoothing_window=runner.smoothing_window,
         final_window_s=final_window_s,
         causal=bool(causal),
+        rule=runner.rule,
+        leakage_level=dl,
+        friction_level=df,
     )

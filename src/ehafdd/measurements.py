@@ -68,7 +68,8 @@ from scipy import signal as _sig
 
 from .channels import JITTER_TOL, RATE_TOL, check_channels
 from .errors import DataError, ParameterError, SignalError
-from .signals import butter_lowpass, butter_sos, differentiate
+from .reference import POSITION_NOISE_VAR_M2
+from .signals import butter_lowpass, butter_sos, differentiate, measurement_noise_cov
 
 __all__ = [
     "DEFAULT_CUTOFF_HZ",
@@ -84,6 +85,8 @@ __all__ = [
     "MeasurementModel",
     "MEASUREMENT_MODELS",
     "measurement_model",
+    "estimate_measurement_noise",
+    "noise_window_mask",
 ]
 
 #: Default low-pass cut-off [Hz]: 1.1 x 50 Hz (above the 40 Hz highest bandwidth of Table 5-8).
@@ -556,3 +559,112 @@ class CausalMeasurements:
             filtered=self.filtered,
             cutoff_hz=self.cutoff_hz,
         )
+
+
+#: Samples at the start of causal measurements whose backward differences see the
+#: zero-velocity start-up rule (velocity at sample 0, acceleration at samples 0 and 1):
+#: left out of a noise estimate.
+_CAUSAL_STARTUP = 2
+
+
+def noise_window_mask(t: ArrayLike, segment_s: tuple[float, float] | None, window_s: float) -> NDArray[np.bool_]:
+    """Samples of the eq. (6-8) window: ``start <= t < stop`` of ``segment_s``, or the first ``window_s`` seconds.
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Sample times [s].
+    segment_s : (float, float) or None
+        Absolute bounds [s] (the thesis segment 1.1-1.9 s of Test 1); None: the head of the log.
+    window_s : float
+        Length of the head window [s] (with ``segment_s=None``).
+    """
+    tt = np.asarray(t, dtype=float)
+    if segment_s is None:
+        t0 = float(tt[0]) if tt.size else 0.0
+        return (tt >= t0) & (tt < t0 + float(window_s))
+    return (tt >= float(segment_s[0])) & (tt < float(segment_s[1]))
+
+
+def estimate_measurement_noise(
+    run: pd.DataFrame,
+    filtered: bool,
+    segment_s: tuple[float, float] | None = None,
+    detrend: bool = False,
+    position_var: float = POSITION_NOISE_VAR_M2,
+    causal: bool = False,
+    window_s: float = 1.0,
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    sample_time: float | None = None,
+) -> dict[str, NDArray[np.float64]]:
+    """R of eq. (6-8) for the EKF (2x2) and the SVSF (4x4) on a window of a run.
+
+    The one implementation of the data estimate of R: ``reproduce`` (the thesis segment
+    1.1-1.9 s of Test 1, channel means removed), the diagnosis benchmark and the product
+    default of ``diagnose`` / ``monitor`` (the first ``window_s`` seconds of the log, each
+    channel detrended by a least-squares line so that a ramp or a slow input is not taken
+    for noise) call it.  The channels are those the filters see: the measurements of
+    :func:`measurements_from_run` (zero-phase) or of :class:`CausalMeasurements`
+    (``causal=True``; the first samples, whose backward differences start from rest, are
+    left out), filtered or not.  Diagonal only, as the thesis's R; the position entry is
+    the encoder rule ``position_var`` (resolution squared), not the sample variance of a
+    moving piston.
+
+    Parameters
+    ----------
+    run : DataFrame
+        Canonical columns (:data:`REQUIRED_COLUMNS`).
+    filtered : bool
+        Measurements of the filtered (Butterworth) kind instead of the unfiltered one.
+    segment_s : (float, float), optional
+        Absolute window [s] (thesis: 1.1 .. 1.9 s of Test 1); default: the first
+        ``window_s`` seconds of the run.
+    detrend : bool
+        Remove a least-squares line per channel instead of its mean.
+    position_var : float
+        Position entry [m^2] (thesis: (1 um)^2).
+    causal : bool
+        Causal (streaming) measurements instead of the zero-phase offline ones.
+    window_s : float
+        Head window [s] when ``segment_s`` is None.
+    cutoff_hz : float
+        Low-pass cut-off of the filtered measurements [Hz].
+    sample_time : float, optional
+        Sample period of the causal differences [s] (default: the median step of ``t``;
+        the diagnosis passes the parameter file's, as its own causal measurements use).
+
+    Returns
+    -------
+    dict
+        ``{"ekf": (2, 2), "svsf": (4, 4), "svsf_diag": (4,)}``.
+
+    Raises
+    ------
+    DataError
+        Fewer than 2 samples in the window.
+
+    References
+    ----------
+    Eq. (6-8) and Section 6.1 of the thesis (segment of Figure 6-3, R values; errata A13).
+    """
+    if causal:
+        t, om, x, dp = check_run(run)
+        dt = float(sample_time) if sample_time is not None else (float(np.median(np.diff(t))) if t.size > 1 else 1e-4)
+        cm = CausalMeasurements(dt, filtered=filtered, cutoff_hz=cutoff_hz)
+        meas = cm.process(om, x, dp, t)
+    else:
+        meas = measurements_from_run(run, filtered=filtered, cutoff_hz=cutoff_hz)
+    z = meas.z_svsf
+    sel = noise_window_mask(meas.t, segment_s, window_s)
+    if causal:
+        sel[:_CAUSAL_STARTUP] = False
+    if int(sel.sum()) < 2:
+        where = f"{segment_s[0]:g}-{segment_s[1]:g} s" if segment_s is not None else f"the first {window_s:g} s"
+        raise DataError(f"R by eq. 6-8: {int(sel.sum())} samples in {where} of the log; need at least 2")
+    try:
+        full = measurement_noise_cov(z[sel], detrend=detrend)
+    except SignalError as exc:
+        raise DataError(f"R by eq. 6-8: {exc}") from None
+    d = np.diag(full).copy()
+    d[0] = position_var
+    return {"ekf": np.diag([d[0], d[3]]), "svsf": np.diag(d), "svsf_diag": d}

@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
+from .decision import decide_samples
 from .errors import EhafddError
 
 __all__ = [
@@ -315,7 +316,8 @@ def argmax_decisions(probabilities: ArrayLike, hysteresis: float = 0.0) -> NDArr
 
     With ``hysteresis = h > 0`` the decision moves from the current mode ``d`` to the
     most probable mode ``c`` only when ``mu_c - mu_d > h`` (a Schmitt trigger on the
-    probability margin), which suppresses chattering near ties.
+    probability margin), which suppresses chattering near ties: the package's one
+    trigger, :func:`ehafdd.decision.decide_samples`.
 
     Parameters
     ----------
@@ -330,23 +332,9 @@ def argmax_decisions(probabilities: ArrayLike, hysteresis: float = 0.0) -> NDArr
     p = _probs(probabilities)
     if not 0.0 <= hysteresis < 1.0:
         raise MetricsError(f"hysteresis must be in [0, 1), got {hysteresis}")
-    best = np.argmax(p, axis=1)
     if hysteresis == 0.0 or p.shape[0] == 0:
-        return best.astype(np.int64) + 1
-    return _hysteresis(np.ascontiguousarray(p), best.astype(np.int64), float(hysteresis)) + 1
-
-
-@numba.njit(cache=True)
-def _hysteresis(p: NDArray[np.float64], best: NDArray[np.int64], h: float) -> NDArray[np.int64]:  # pragma: no cover
-    T = p.shape[0]
-    out = np.empty(T, dtype=np.int64)
-    d = best[0]
-    for k in range(T):
-        c = best[k]
-        if c != d and p[k, c] - p[k, d] > h:
-            d = c
-        out[k] = d
-    return out
+        return np.argmax(p, axis=1).astype(np.int64) + 1
+    return decide_samples(np.ascontiguousarray(p), 0.0, float(hysteresis)) + 1
 
 
 def accuracy(decisions: ArrayLike, true_condition: ArrayLike, mask: ArrayLike | None = None) -> float:

@@ -26,8 +26,9 @@ the decision trigger and at most one row group of decimated output.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from ._atomic import AtomicWriter, remove_stale_temps, temp_path_for
+from .defaults import DecisionRule, DiagnosisConfig, bank_parameters, resolve_noise
 from .degradation import PrognosisEvent, SeverityMonitor
 from .errors import DataError, EhafddError
 from .imm import DEFAULT_HYSTERESIS, MISSING, SMOOTHING_WINDOW, BankSpec, IMMRunner, likelihood_status
@@ -46,6 +48,8 @@ from .strategies import get_strategy
 __all__ = [
     "ChangeEvent",
     "ConditionMonitor",
+    "prepare_monitor",
+    "read_head",
     "MonitorSummary",
     "ProbabilityWriter",
     "run_monitor",
@@ -131,6 +135,14 @@ class ConditionMonitor:
         :attr:`prognosis_events` after each chunk.
     thresholds : mapping, optional
         Prognosis thresholds ``{"leakage": %, "friction": N}`` (with ``severity``).
+    rule : DecisionRule, optional
+        The decision rule (:mod:`ehafdd.decision`), replacing ``hysteresis`` and ``hold``.
+    levels : bool
+        Also decide ``leakage_level`` and ``friction_level``.
+
+    See Also
+    --------
+    prepare_monitor : a monitor for a :class:`ehafdd.defaults.DiagnosisConfig` (the product default).
     """
 
     def __init__(
@@ -151,6 +163,8 @@ class ConditionMonitor:
         smoothing_window: int = SMOOTHING_WINDOW,
         severity: bool = False,
         thresholds: Mapping[str, float] | None = None,
+        rule: DecisionRule | None = None,
+        levels: bool = False,
     ):
         from .measurements import DEFAULT_CUTOFF_HZ
         from .params import default_params
@@ -170,11 +184,13 @@ class ConditionMonitor:
         self.spec = BankSpec(strategy, p, filtered, **opts)
         self.runner = IMMRunner(self.spec, fast=fast, interacting=interacting, cutoff_hz=cut, missing=missing,  # type: ignore[arg-type]
                                 consistency=consistency, hysteresis=hysteresis, hold=hold,
-                                smoothing_window=smoothing_window)  # fmt: skip
-        self.hysteresis = float(hysteresis)
+                                smoothing_window=smoothing_window, rule=rule, levels=levels)  # fmt: skip
+        self.strategy = self.spec.strategy
+        self.hysteresis = self.runner.hysteresis
         self.decimate = int(decimate)
         self.modes = np.asarray(self.spec.mode_numbers)
-        self.hold = int(hold)
+        self.hold = self.runner.hold
+        self.rule = self.runner.rule
         self.n_samples = 0
         self.severity = SeverityMonitor(p, thresholds=thresholds) if severity else None
         #: Prognosis events of the last processed chunk (with ``severity``).
@@ -254,6 +270,102 @@ class ConditionMonitor:
             for name, values in sev.columns.items():
                 table[name] = values[keep]
         return events, table
+
+
+def read_head(
+    chunks: Iterable[pd.DataFrame], stop_s: float | None
+) -> tuple[pd.DataFrame | None, Iterator[pd.DataFrame]]:
+    """Read ``chunks`` until a sample at or after ``stop_s`` (absolute time) or the end; give them back too.
+
+    Parameters
+    ----------
+    chunks : iterable of DataFrame
+    stop_s : float or None
+        Absolute time [s]; None: the head ends at the first chunk's start plus nothing
+        (no head read).
+
+    Returns
+    -------
+    head : DataFrame or None
+        The rows read (None when none or ``stop_s`` is None).
+    chunks : iterator of DataFrame
+        The same stream from its first row (the head's chunks, then the rest).
+    """
+    it = iter(chunks)
+    if stop_s is None:
+        return None, it
+    got: list[pd.DataFrame] = []
+    for chunk in it:
+        if len(chunk) == 0:
+            continue
+        got.append(chunk)
+        if float(chunk["t"].iloc[-1]) >= stop_s:
+            break
+    head = pd.concat(got, ignore_index=True) if got else None
+    return head, itertools.chain(got, it)
+
+
+def prepare_monitor(
+    config: DiagnosisConfig,
+    chunks: Iterable[pd.DataFrame],
+    params: Any = None,
+    r_log: pd.DataFrame | None = None,
+    **options: Any,
+) -> tuple[ConditionMonitor, Iterator[pd.DataFrame], list[str]]:
+    """A :class:`ConditionMonitor` running ``config`` on a stream (the library form of ``ehafdd monitor``).
+
+    With ``config.r_source == 'data'`` the stream is read up to the end of the R window
+    first (the first ``r_window_s`` seconds, or up to ``r_segment_s``), R is estimated on
+    those rows by eq. (6-8) once (:func:`ehafdd.defaults.resolve_noise`), and the stream
+    is then diagnosed from its first row: the result equals
+    :func:`ehafdd.imm.diagnose` with the same configuration on the whole log.  A stream
+    is causal: zero-phase measurements are refused.
+
+    Parameters
+    ----------
+    config : DiagnosisConfig
+        E.g. :data:`ehafdd.defaults.PRODUCT`.
+    chunks : iterable of DataFrame
+        Validated canonical chunks.
+    params : EHAParams, optional
+        The bank's parameters (default: :func:`ehafdd.defaults.bank_parameters`).
+    r_log : DataFrame, optional
+        The calibration log named by ``config.r_source``.
+    **options
+        Further :class:`ConditionMonitor` options (``decimate``, ``missing``, ``fast``,
+        ``severity``, ...).
+
+    Returns
+    -------
+    monitor : ConditionMonitor
+    chunks : iterator of DataFrame
+        The stream to feed it (:func:`run_monitor`), from its first row.
+    warnings : list of str
+        Reasons not to trust a data R (:func:`ehafdd.defaults.r_window_warnings`).
+
+    References
+    ----------
+    Thesis eq. (6-8), Section 6.1 (R on a segment of the run).
+    """
+    if config.zero_phase:
+        raise EhafddError("a stream has causal measurements only: use a configuration with zero_phase=False")
+    p = bank_parameters(config) if params is None else params
+    head = None
+    it: Iterator[pd.DataFrame] = iter(chunks)
+    if config.r_source == "data":
+        stop = None if config.r_segment_s is None else config.r_segment_s[1]
+        if stop is None:
+            first = next(it, None)
+            if first is None:
+                raise DataError("no data rows in the stream")
+            it = itertools.chain([first], it)
+            stop = float(first["t"].iloc[0]) + config.r_window_s
+        head, it = read_head(it, stop)
+    pr, warnings = resolve_noise(config, p, head, r_log)
+    mon = ConditionMonitor(config.strategy, params=pr, filtered=config.filtered, cutoff_hz=config.cutoff_hz,
+                           interacting=config.interacting, rule=config.rule, levels=config.levels,
+                           **options)  # fmt: skip
+    return mon, it, warnings
 
 
 #: Marker of "no decision yet" (below every decision code).
@@ -462,7 +574,7 @@ def run_monitor(
             out,
             row_group_rows=row_group_rows,
             metadata={
-                "ehafdd.strategy": monitor.spec.strategy,
+                "ehafdd.strategy": monitor.strategy,
                 "ehafdd.decimate": str(monitor.decimate),
                 "ehafdd.schema": DIAGNOSE_SCHEMA,
             },  # fmt: skip

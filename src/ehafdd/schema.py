@@ -195,7 +195,8 @@ DIAGNOSIS_COLUMNS: tuple[Column, ...] = (
         "int64",
         "1",
         "decided condition: 1..n condition number, 0 undetermined, -1 unknown or lost likelihood "
-        "(Schmitt trigger on the smoothed probabilities; hysteresis and hold as set)",
+        "(the decision rule of the configuration on the smoothed probabilities: threshold, hysteresis, "
+        "confirmation --hold)",
     ),
     Column(
         "likelihood_lost",
@@ -211,7 +212,7 @@ DIAGNOSIS_COLUMNS: tuple[Column, ...] = (
         "1",
         "decided leakage level from the marginal probabilities over the leakage x friction grid "
         "(0 normal, 1 minor, 2 major, -1 undetermined)",
-        "when level decisions are on (a later feature)",
+        "with --levels (on in the product configuration)",
         _D2,
     ),
     Column(
@@ -219,7 +220,7 @@ DIAGNOSIS_COLUMNS: tuple[Column, ...] = (
         "int8",
         "1",
         "decided friction level, as leakage_level (undetermined while the actuator stalls)",
-        "when level decisions are on (a later feature)",
+        "with --levels (on in the product configuration)",
         _D2,
     ),
     Column(
@@ -272,6 +273,15 @@ DIAGNOSE_JSON_KEYS: tuple[JsonKey, ...] = (
     JsonKey("final_window_s", "number", "length of the window of final_mode [s]", since=_D2),
     JsonKey("mean_probabilities", "array", "mean raw mode probability per condition (mu_<i>)", since=_D1),
     JsonKey("decision_rule", "object", "probabilities, smoothing_window, hysteresis, hold_samples", since=_D2),
+    JsonKey(
+        "config",
+        "object",
+        "the diagnosis configuration (ehafdd.defaults.DiagnosisConfig.to_dict: name 'product', 'thesis' or 'custom', "
+        "strategy, bank, filtered, zero_phase, cutoff_hz, r_source, r_window_s, r_segment_s, r_detrend, bank_params, "
+        "rule, levels) plus description (the line printed on stderr), params (the bank's parameter set), "
+        "r_diag (diagonal of the SVSF R used) and r_warnings (reasons not to trust a data R)",
+        since=_D2,
+    ),
     JsonKey("likelihood_lost", "object", "samples (int) and share (0..1) without a usable likelihood", since=_D2),
     JsonKey(
         "status",
@@ -330,6 +340,7 @@ MONITOR_JSON_KEYS: tuple[JsonKey, ...] = (
     JsonKey("summary.status", "string", "'ok' or 'untrustworthy' (exit 3)", since=_M2),
     JsonKey("summary.reason", "string", "why the status is not 'ok'", "when status is not 'ok'", _M2),
     JsonKey("summary.wall_s", "number", "wall time of the run [s]"),
+    JsonKey("summary.config", "object", "the diagnosis configuration, keys as diagnose's config", since=_M2),
     JsonKey("summary.prognosis_events", "integer", "prognosis lines reported", "with --severity", _M2),
     JsonKey("summary.severity", "object", "last value of each severity column", "with --severity", _M2),
 )

@@ -11,16 +11,21 @@ import numpy as np
 import pandas as pd
 
 from ..errors import EhafddError
-from ..imm import DEFAULT_HYSTERESIS
 from ..schema import DIAGNOSE_SCHEMA, EXIT_UNTRUSTWORTHY
-from ..strategies import get_strategy, strategy_names
+from ..strategies import get_strategy
 from ._common import (
+    BANK_PARAMS_HELP,
     add_command,
+    add_config_options,
     add_params_option,
     add_severity_options,
+    announce_config,
     check_output,
-    get_params,
+    config_from_args,
+    config_params,
+    config_record,
     print_json,
+    resolve_noise,
     severity_thresholds,
 )
 
@@ -33,12 +38,13 @@ MAX_SAMPLES = 1_000_000
 MAX_SAMPLES_CONSISTENCY = 600_000
 
 EXAMPLES = """\
-  ehafdd diagnose run.parquet --strategy imm-svsf-vbl --out probs.parquet --json
-  ehafdd diagnose run.parquet --strategy imm-svsf-vbl --zero-phase --filtered --out probs.parquet
-  ehafdd diagnose run.csv --strategy imm-ekf --filtered --out probs.parquet
-  ehafdd diagnose run.parquet --strategy imm-ekf --non-interacting --json --out probs.csv
-  ehafdd diagnose run.parquet --strategy imm-svsf-vbl --consistency --json --out probs.parquet
-  ehafdd diagnose rig.csv --strategy imm-svsf-vbl --columns t=time,position_m=x_enc[mm] --units delta_p_pa=bar \\
+  ehafdd diagnose run.parquet --out probs.parquet --json          # the product configuration
+  ehafdd diagnose run.parquet --thesis --out probs.parquet        # the settings of 'ehafdd reproduce'
+  ehafdd diagnose run.parquet --strategy imm-ekf --bank interacting --out probs.parquet
+  ehafdd diagnose run.parquet --r-source calibration.parquet --out probs.parquet   # R from a calibration log
+  ehafdd diagnose run.parquet --r-source thesis --no-filtered --hold 0 --out probs.csv
+  ehafdd diagnose run.parquet --consistency --json --out probs.parquet
+  ehafdd diagnose rig.csv --columns t=time,position_m=x_enc[mm] --units delta_p_pa=bar \\
       --resample 10khz --missing predict --out probs.parquet
 """
 
@@ -54,8 +60,11 @@ def register(sub: Any) -> None:
         "validated by ehafdd.io.read_log: column mapping, units, resampling, NaN handling; canonical columns t, "
         "omega_cmd, position_m, delta_p_pa or p_a_pa/p_b_pa, optional condition) and write per-sample mode probabilities (raw and 200-sample "
         "moving average) and combined state estimates to --out (written to a temporary file, then renamed). "
-        "The defaults give exactly what 'ehafdd monitor' gives with the same options (causal measurements, the "
-        "same decision rule); --zero-phase is the offline filtering of the thesis. "
+        "By default it runs the product configuration (one line on stderr says which: strategy, bank, "
+        "measurements, where R comes from, bank parameters, decision rule); --thesis runs the settings of "
+        "'ehafdd reproduce', and each option of the configuration group replaces one value. "
+        "The product defaults give exactly what 'ehafdd monitor' gives (causal measurements, R from the first "
+        "second of the log, the same decision rule); --zero-phase is the offline filtering of the thesis. "
         "--json prints a summary (schema ehafdd.diagnose/2); with a 'condition' column it includes the confusion "
         "matrix of mean smoothed probabilities (rows = model, columns = true condition, null for absent "
         "conditions) and the accuracy of the decisions. Exit status 3 (after writing --out): more than 1 % of "
@@ -70,28 +79,10 @@ def register(sub: Any) -> None:
     p.add_argument("--missing", choices=["error", "predict"], default="error",
                    help="NaN position / pressure samples: reject (default) or mask them per channel "
                    "(all channels missing = prediction-only step); the counts are reported")  # fmt: skip
-    p.add_argument("--strategy", required=True, choices=strategy_names())
-    p.add_argument("--filtered", action="store_true",
-                   help="low-pass the measurements (causal Butterworth; zero-phase with --zero-phase) and use the "
-                   "filtered R")  # fmt: skip
-    p.add_argument("--zero-phase", action="store_true",
-                   help="offline measurements of the thesis: zero-phase Butterworth and central differences "
-                   "(default: causal, as streamed by 'ehafdd monitor')")  # fmt: skip
-    p.add_argument("--hysteresis", type=float, default=DEFAULT_HYSTERESIS, metavar="H",
-                   help=f"probability margin before the decision changes (default {DEFAULT_HYSTERESIS})")  # fmt: skip
-    p.add_argument("--hold", type=float, default=0.0, metavar="S",
-                   help="the new condition must win by the margin for S seconds before the decision changes "
-                   "(default 0)")  # fmt: skip
-    p.add_argument("--levels", action="store_true",
-                   help="also write leakage_level and friction_level (0 normal, 1 minor, 2 major, -1 undetermined) "
-                   "decided from the marginal probabilities over the leakage x friction grid, same rule")  # fmt: skip
     p.add_argument("--max-samples", type=int, default=None, metavar="N",
                    help=f"refuse logs longer than N samples (default {MAX_SAMPLES}, {MAX_SAMPLES_CONSISTENCY} with "
                    "--consistency, which keeps the peak memory under 1 GB: diagnose holds the run and every "
                    "sample's output in memory; use 'ehafdd monitor' for longer logs)")  # fmt: skip
-    p.add_argument("--cutoff", type=float, default=None, metavar="HZ", help="low-pass cut-off (default 55 Hz)")
-    p.add_argument("--non-interacting", action="store_true",
-                   help="independent mode filters (Markov prior on probabilities only) instead of IMM mixing")  # fmt: skip
     p.add_argument("--saturation", choices=["element", "all"], default="element",
                    help="VBL boundary-layer saturation rule (default element)")  # fmt: skip
     p.add_argument("--psi-shape", choices=["matrix", "gain"], default="matrix",
@@ -104,25 +95,25 @@ def register(sub: Any) -> None:
         "mode filter) columns; --json adds the NIS of the true mode's filter when labels are present",
     )
     p.add_argument("--out", metavar="FILE", required=True, help="output table (.parquet or .csv)")
+    add_config_options(p)
     add_severity_options(p)
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_params_option(p)
+    add_params_option(p, BANK_PARAMS_HELP)
     p.set_defaults(func=run)
 
 
-def _read_run(args: argparse.Namespace, params: Any) -> pd.DataFrame:
+def _read_run(args: argparse.Namespace, params: Any, config: Any) -> pd.DataFrame:
     """Read and validate the run with :func:`ehafdd.io.read_log` (mapping, units, resampling, NaN)."""
     from ..io import min_diagnosis_samples, read_log
     from .cmd_monitor import _units
 
     src = sys.stdin if args.run == "-" else args.run
     from ..imm import SMOOTHING_WINDOW
-    from ..measurements import DEFAULT_CUTOFF_HZ
 
-    cutoff = (DEFAULT_CUTOFF_HZ if args.cutoff is None else args.cutoff) if args.filtered else None
+    cutoff = config.cutoff_hz if config.filtered else None
     need = min_diagnosis_samples(params.actuator.sample_time, SMOOTHING_WINDOW, cutoff_hz=cutoff)
-    why = "a diagnosis (the 200-sample smoothing window" + (" and the low-pass transient)" if args.filtered else ")")
+    why = "a diagnosis (the 200-sample smoothing window" + (" and the low-pass transient)" if config.filtered else ")")
     return read_log(src, columns=args.columns, units=_units(args.units), resample=args.resample,
                     missing=args.missing, params=params, min_samples=need, min_samples_reason=why)  # fmt: skip
 
@@ -226,64 +217,51 @@ def summary(res: Any) -> dict[str, Any]:
     return out
 
 
-def _with_levels(table: pd.DataFrame, res: Any, params: Any, args: argparse.Namespace) -> pd.DataFrame:
-    """``leakage_level`` / ``friction_level`` columns (schema names, int8) by :mod:`ehafdd.decision`."""
-    from ..decision import DecisionRule, condition_levels, decide_levels
-
-    lv, fv = condition_levels(params, res.mode_numbers)
-    rule = DecisionRule(hysteresis=args.hysteresis, confirm_s=args.hold)
-    dl, df_ = decide_levels(res.smoothed_probabilities, lv, fv, rule, params.actuator.sample_time)
-    return table.assign(leakage_level=dl.astype(np.int8), friction_level=df_.astype(np.int8))
-
-
 def run(args: argparse.Namespace) -> int:
     """Execute the command."""
     from ..imm import diagnose
-    from ..measurements import DEFAULT_CUTOFF_HZ
 
+    config, given = config_from_args(args)
     if args.max_samples is None:
         args.max_samples = MAX_SAMPLES_CONSISTENCY if args.consistency else MAX_SAMPLES
     if args.max_samples < 1:
         raise EhafddError(f"--max-samples must be >= 1, got {args.max_samples}")
-    if not 0.0 <= args.hysteresis < 1.0:
-        raise EhafddError(f"--hysteresis must be in [0, 1), got {args.hysteresis}")
-    if not args.hold >= 0:
-        raise EhafddError(f"--hold must be >= 0 seconds, got {args.hold}")
     _check_out(args)
-    params = get_params(args)
+    params = config_params(args, config)
     rows = _count_rows(args.run, args.max_samples)
     if rows is not None and rows > args.max_samples:
         raise EhafddError(_too_long(args.run, rows, args.max_samples, params.actuator.sample_time))
-    df = _read_run(args, params)  # validated: labels, finite (or NaN with --missing predict)
+    df = _read_run(args, params, config)  # validated: labels, finite (or NaN with --missing predict)
     if len(df) > args.max_samples:
         raise EhafddError(_too_long(args.run, len(df), args.max_samples, params.actuator.sample_time))
+    bank_params, warnings = resolve_noise(args, config, params, df)
+    announce_config("diagnose", config, given, warnings, quiet=args.quiet)
     progress = not args.quiet and sys.stderr.isatty()
     res = diagnose(
         df,
-        args.strategy,
-        params=params,
-        filtered=args.filtered,
+        config.strategy,
+        params=bank_params,
+        filtered=config.filtered,
         fast=not args.reference,
-        interacting=not args.non_interacting,
-        causal=not args.zero_phase,
-        cutoff_hz=DEFAULT_CUTOFF_HZ if args.cutoff is None else args.cutoff,
+        interacting=config.interacting,
+        causal=config.causal,
+        cutoff_hz=config.cutoff_hz,
         saturation=args.saturation,
         psi_shape=args.psi_shape,
         progress=progress,
         missing=args.missing,
         consistency=args.consistency,
-        hysteresis=args.hysteresis,
-        hold=int(round(args.hold / params.actuator.sample_time)),
+        rule=config.rule,
+        levels=config.levels,
     )
     table = res.to_pandas()
-    if args.levels:
-        table = _with_levels(table, res, params, args)
     thresholds = severity_thresholds(args) if args.severity else None
     sev_summary = None
     if thresholds is not None:
         sev_summary = _severity(df, params, thresholds, table)
     _write_table(table, args.out)
     out = summary(res)
+    out["config"] = config_record(config, bank_params, given, warnings)
     if sev_summary is not None:
         out["severity"] = sev_summary
     if args.missing == "predict":
@@ -299,7 +277,7 @@ def run(args: argparse.Namespace) -> int:
             per = ", ".join(f"{k} {v}" for k, v in m.items() if k != "predict_only")
             extra = f"; masked samples: {per}; prediction-only steps {m['predict_only']}"
         verdict = f"final mode {fm} ({names})" if res.status == "ok" else "no verdict"
-        print(f"{args.strategy}: {res.n_samples} samples, {verdict}{extra}; wrote {args.out}")
+        print(f"{config.strategy}: {res.n_samples} samples, {verdict}{extra}; wrote {args.out}")
         if sev_summary is not None:
             for q in ("leakage", "friction"):
                 last = sev_summary["prognosis"][q]

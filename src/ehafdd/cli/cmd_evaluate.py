@@ -39,7 +39,7 @@ def register(sub: Any) -> None:
                    help="'dev' (default), 'test' or benchmark seeds (each: one scenario per input kind)")  # fmt: skip
     r.add_argument("--kinds", nargs="+", default=None, metavar="KIND", help="input kinds (default all seven)")
     r.add_argument("--strategies", nargs="+", default=None, metavar="NAME",
-                   help="imm-ekf imm-svsf-fbl imm-svsf-vbl (default all)")  # fmt: skip
+                   help="registered strategies (default: the three of the thesis, imm-ekf imm-svsf-fbl imm-svsf-vbl)")  # fmt: skip
     r.add_argument("--banks", nargs="+", default=None, choices=("interacting", "independent"),
                    help="filter banks (default both)")  # fmt: skip
     r.add_argument("--r-source", nargs="+", default=["test1"], choices=("thesis", "test1", "data"),
@@ -116,12 +116,13 @@ def run(args: argparse.Namespace) -> int:
 
     from ..evaluation import BankConfig, BenchmarkConfig, run_benchmark
     from ..evaluation.benchmark import named_rules
+    from ..strategies import thesis_strategies
 
     params = get_params(args)
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise EhafddError(f"--out: not a folder: {out}")
-    strategies = args.strategies or ["imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl"]
+    strategies = args.strategies or list(thesis_strategies())
     banks = args.banks or ["interacting", "independent"]
     meas = {"filtered": [True], "unfiltered": [False], "both": [True, False]}[args.filtered]
     configs = () if args.no_filters else tuple(

@@ -12,26 +12,32 @@ from typing import Any
 
 from ..errors import EhafddError
 from ..schema import DECISION_UNDETERMINED, DECISION_UNKNOWN, EXIT_UNTRUSTWORTHY, MONITOR_SCHEMA
-from ..strategies import strategy_names
 from ._common import (
+    BANK_PARAMS_HELP,
     add_command,
+    add_config_options,
     add_params_option,
     add_severity_options,
+    announce_config,
     check_output,
-    get_params,
+    config_from_args,
+    config_params,
+    config_record,
+    read_calibration_log,
     severity_thresholds,
     to_json,
 )
 
 EXAMPLES = """\
-  ehafdd monitor rig.parquet --strategy imm-svsf-vbl --out probs.parquet
+  ehafdd monitor rig.parquet --out probs.parquet                      # the product configuration
+  ehafdd monitor rig.parquet --thesis --out probs.parquet             # reproduce's settings, causal
   ehafdd monitor rig.csv --strategy imm-ekf --columns t=time,position_m=x_enc[mm] --units delta_p_pa=psi
-  some_daq_tool | ehafdd monitor - --strategy imm-ekf --chunk 2000 --json
+  some_daq_tool | ehafdd monitor - --r-source calibration.csv --chunk 2000 --json
   ehafdd monitor rig.mat --check --json
-  ehafdd monitor growing.csv --follow --idle-timeout 30 --strategy imm-svsf-fbl --out live.parquet
-  ehafdd monitor growing.csv --follow --strategy imm-ekf --serve            # live page on http://127.0.0.1:8765/
-  ehafdd monitor --scenario test1 --realtime --strategy imm-ekf --serve     # watch a simulated run
-  ehafdd monitor rig.parquet --realtime --speed 2 --strategy imm-ekf --serve --bind 0.0.0.0:9000
+  ehafdd monitor growing.csv --follow --idle-timeout 30 --out live.parquet
+  ehafdd monitor growing.csv --follow --serve            # live page on http://127.0.0.1:8765/
+  ehafdd monitor --scenario test1 --realtime --serve     # watch a simulated run
+  ehafdd monitor rig.parquet --realtime --speed 2 --serve --bind 0.0.0.0:9000
 """
 
 
@@ -44,7 +50,9 @@ def register(sub: Any) -> None:
         EXAMPLES,
         description="Diagnose a log (CSV, Parquet, MAT), stdin ('-', CSV) or a growing CSV (--follow) chunk by chunk "
         "in bounded memory. Every state is carried across chunks, so the result equals 'ehafdd diagnose' with "
-        "the same options (its rows at every --decimate-th sample). "
+        "the same options (its rows at every --decimate-th sample). By default it runs the product "
+        "configuration (printed on stderr); with R from the data the first --r-window seconds are read before "
+        "the first output, R is estimated on them once, and the stream is diagnosed from its start. "
         "Each change of the decided condition is printed as soon as it is detected (time, from, to, probability; "
         "-1 = unknown, e.g. no usable likelihood); the diagnosis table at every --decimate-th sample goes to --out "
         "(Parquet, renamed into place only when the run completes). Bad input: one line on stderr, exit 2, no "
@@ -53,8 +61,6 @@ def register(sub: Any) -> None:
     )
     p.add_argument("source", metavar="SOURCE", nargs="?", default=None,
                    help="log file, or '-' for CSV on stdin (or --scenario)")  # fmt: skip
-    p.add_argument("--strategy", default=None, choices=strategy_names(),
-                   help="FDD strategy (required unless --check)")  # fmt: skip
     p.add_argument("--check", action="store_true",
                    help="only validate the log as a batch diagnosis would (including the minimum length for the "
                    "zero-phase Butterworth) and print what was read; no diagnosis")  # fmt: skip
@@ -78,14 +84,6 @@ def register(sub: Any) -> None:
     p.add_argument("--missing", choices=["error", "predict"], default="error",
                    help="NaN position / pressure samples: reject (default) or mask them per channel (all channels "
                    "missing = prediction-only step); the counts are in the summary")  # fmt: skip
-    p.add_argument("--filtered", action="store_true", help="causal low-pass of the measurements (filtered R)")
-    p.add_argument("--cutoff", type=float, default=None, metavar="HZ", help="low-pass cut-off (default 55 Hz)")
-    p.add_argument("--hysteresis", type=float, default=0.1, metavar="H",
-                   help="probability margin before the decision changes (default 0.1)")  # fmt: skip
-    p.add_argument("--hold", type=float, default=0.0, metavar="S",
-                   help="the new condition must win by the margin for S seconds before a change is reported "
-                   "(default 0)")  # fmt: skip
-    p.add_argument("--non-interacting", action="store_true", help="independent filters instead of the IMM")
     p.add_argument("--saturation", choices=["element", "all"], default=None,
                    help="VBL boundary-layer saturation rule (default element)")  # fmt: skip
     p.add_argument("--psi-shape", choices=["matrix", "gain"], default=None,
@@ -107,10 +105,11 @@ def register(sub: Any) -> None:
     live.add_argument("--scenario", default=None, metavar="NAME|FILE",
                       help="simulate a scenario on the rig simulator and monitor it (instead of SOURCE)")  # fmt: skip
     live.add_argument("--seed", type=int, default=0, metavar="N", help="with --scenario: sensor-noise seed (default 0)")
+    add_config_options(p, zero_phase=False)
     add_severity_options(p)
     p.add_argument("--json", action="store_true", help="events as JSON lines, then a JSON summary line")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
-    add_params_option(p)
+    add_params_option(p, BANK_PARAMS_HELP)
     p.set_defaults(func=run)
 
 
@@ -129,7 +128,7 @@ def _units(spec: str | None) -> dict[str, str] | None:
 def run(args: argparse.Namespace) -> int:
     """Execute the command."""
     from ..io import iter_csv_follow, iter_log_chunks
-    from ..monitor import ChangeEvent, ConditionMonitor, run_monitor
+    from ..monitor import ChangeEvent, prepare_monitor, run_monitor
 
     if args.chunk is None:
         args.chunk = 1_000 if (args.serve or args.realtime) else 10_000
@@ -146,26 +145,10 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.events, "--events", inputs=(args.source, args.out))
     if args.idle_timeout is not None and not 0 <= args.idle_timeout < float("inf"):
         raise EhafddError(f"--idle-timeout must be a finite number of seconds >= 0, got {args.idle_timeout}")
-    params = get_params(args)
+    config, given = config_from_args(args, stream=True)
+    params = config_params(args, config)
     if args.check:
         return _check(args, params)
-    if args.strategy is None:
-        raise EhafddError(f"--strategy is required ({', '.join(strategy_names())}) unless --check")
-    monitor = ConditionMonitor(
-        args.strategy,
-        params=params,
-        filtered=args.filtered,
-        cutoff_hz=args.cutoff,
-        hysteresis=args.hysteresis,
-        decimate=args.decimate,
-        hold=_hold_samples(args.hold, params),
-        interacting=not args.non_interacting,
-        missing=args.missing,
-        saturation=args.saturation,
-        psi_shape=args.psi_shape,
-        severity=args.severity,
-        thresholds=severity_thresholds(args) if args.severity else None,
-    )
     common = dict(columns=args.columns, units=_units(args.units), resample=args.resample, missing=args.missing,
                   params=params)  # fmt: skip
     if args.scenario is not None:
@@ -182,6 +165,21 @@ def run(args: argparse.Namespace) -> int:
         from ..live import paced
 
         chunks = paced(chunks, speed=args.speed)
+    r_log = read_calibration_log(args, config, params)
+    monitor, chunks, warnings = prepare_monitor(
+        config,
+        chunks,
+        params=params,
+        r_log=r_log,
+        decimate=args.decimate,
+        missing=args.missing,
+        saturation=args.saturation,
+        psi_shape=args.psi_shape,
+        severity=args.severity,
+        thresholds=severity_thresholds(args) if args.severity else None,
+    )
+    announce_config("monitor", config, given, warnings, quiet=args.quiet)
+    record = config_record(config, monitor.spec.params, given, warnings)
     names = {c.number: c.short for c in params.conditions}
     names[DECISION_UNKNOWN] = "unknown"
     names[DECISION_UNDETERMINED] = "undetermined"
@@ -220,10 +218,10 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    bar = tqdm(unit="sample", unit_scale=True, desc=args.strategy, file=sys.stderr, leave=False,
+    bar = tqdm(unit="sample", unit_scale=True, desc=config.strategy, file=sys.stderr, leave=False,
                disable=args.quiet or not sys.stderr.isatty())  # fmt: skip
     try:
-        publisher, server = _start_live(args, params) if args.serve else (None, None)
+        publisher, server = _start_live(args, params, config.strategy) if args.serve else (None, None)
     except BaseException:
         bar.close()
         if events_fh is not None:
@@ -244,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
             if events_fh is not None:
                 events_fh.close()
         wall = time.perf_counter() - t0
-        _report(args, summary, wall)
+        _report(args, summary, wall, record)
         if publisher is not None and server is not None:
             publisher.finish({**summary.to_dict(), "wall_s": wall})
             _linger(args, server)
@@ -259,11 +257,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report(args: argparse.Namespace, summary: Any, wall: float) -> None:
+def _report(args: argparse.Namespace, summary: Any, wall: float, config: dict[str, Any]) -> None:
     """Print the run's summary (JSON line on stdout, or one line on stderr)."""
     if args.json:
         sys.stdout.write(
-            json.dumps({"summary": {**summary.to_dict(), "wall_s": wall}, "schema": MONITOR_SCHEMA}) + "\n"
+            to_json(
+                {"summary": {**summary.to_dict(), "wall_s": wall, "config": config}, "schema": MONITOR_SCHEMA},
+                indent=None,
+            )  # fmt: skip
+            + "\n"
         )
     elif not args.quiet:
         rt = summary.duration_s / wall if wall > 0 else float("inf")
@@ -337,7 +339,7 @@ def _check_live_args(args: argparse.Namespace) -> None:
         raise EhafddError(f"--linger must be >= 0 s, got {args.linger}")
 
 
-def _start_live(args: argparse.Namespace, params: Any) -> tuple[Any, Any]:
+def _start_live(args: argparse.Namespace, params: Any, strategy: str) -> tuple[Any, Any]:
     """Start the live page; print its address on stderr."""
     try:
         import starlette  # noqa: F401
@@ -351,7 +353,7 @@ def _start_live(args: argparse.Namespace, params: Any) -> tuple[Any, Any]:
     else:
         source = "stdin" if args.source == "-" else os.path.basename(args.source)
     mode = "follow" if args.follow else (f"replay x{args.speed:g}" if args.realtime else "as fast as possible")
-    publisher = LivePublisher(condition_table(params), strategy=args.strategy, source=source, meta={"mode": mode})
+    publisher = LivePublisher(condition_table(params), strategy=strategy, source=source, meta={"mode": mode})
     server = LiveServer(publisher, args.bind or DEFAULT_BIND, window_s=args.window).start()
     sys.stderr.write(f"live page: {server.url}\n")
     sys.stderr.flush()
@@ -369,12 +371,6 @@ def _linger(args: argparse.Namespace, server: Any) -> None:
         time.sleep(args.linger if args.linger is not None else 10**9)
     except KeyboardInterrupt:
         pass
-
-
-def _hold_samples(seconds: float, params: Any) -> int:
-    if not seconds >= 0:
-        raise EhafddError(f"--hold must be >= 0 seconds, got {seconds}")
-    return int(round(seconds / params.actuator.sample_time))
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:

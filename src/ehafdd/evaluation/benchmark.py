@@ -35,8 +35,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..decision import PRODUCT_RULE, THESIS_RULE, DecisionRule, condition_levels, decide_all, model_separability_table
+from ..decision import PRODUCT_RULE, THESIS_RULE, DecisionRule, bank_separability_table, condition_levels, decide_all
+from ..defaults import PRODUCT, DiagnosisConfig
 from ..errors import ParameterError
+from ..strategies import strategy_names, thesis_strategies
 from .families import DEV_SEEDS, INPUT_KINDS, TEST_SEEDS, FamilySpec, ScenarioSpec, generate_scenario, scenario_specs
 from .oracle import DEFAULT_WINDOW_S, oracle_probabilities, replay_conditions, window_log_likelihoods
 from .scoring import RunScore, score_run, summarize
@@ -58,13 +60,13 @@ __all__ = [
     "eq68_noise",
     "thesis_tests",
     "PRODUCT_CONFIG",
+    "bank_config",
 ]
 
 SCHEMA = "ehafdd.evaluate/1"
 R_SOURCES = ("thesis", "test1", "data")
 BANKS = ("interacting", "independent")
 BANK_PARAMS = ("given", "plant-identified")
-_STRATEGIES = ("imm-ekf", "imm-svsf-fbl", "imm-svsf-vbl")
 
 
 @dataclass(frozen=True)
@@ -73,7 +75,8 @@ class BankConfig:
 
     Parameters
     ----------
-    strategy : {'imm-ekf', 'imm-svsf-fbl', 'imm-svsf-vbl'}
+    strategy : str
+        A registered strategy (:func:`ehafdd.strategies.strategy_names`).
     bank : {'interacting', 'independent'}
     filtered : bool
     r_source : {'thesis', 'test1', 'data'}
@@ -93,8 +96,8 @@ class BankConfig:
     causal: bool = False
 
     def __post_init__(self) -> None:
-        if self.strategy not in _STRATEGIES:
-            raise ParameterError(f"strategy must be one of {', '.join(_STRATEGIES)}, got {self.strategy!r}")
+        if self.strategy not in strategy_names():
+            raise ParameterError(f"strategy must be one of {', '.join(strategy_names())}, got {self.strategy!r}")
         if self.bank not in BANKS:
             raise ParameterError(f"bank must be one of {', '.join(BANKS)}, got {self.bank!r}")
         if self.r_source not in R_SOURCES:
@@ -110,15 +113,33 @@ class BankConfig:
         return f"{self.strategy}/{self.bank}/{meas}/R={self.r_source}{extra}"
 
 
-#: The configuration that scored best on the development seeds (docs/evaluation.md): IMM-SVSF-VBL,
-#: independent bank, filtered, R by eq. (6-8) on the first second of the run, bank leakage and friction
-#: re-identified on the plant over 15-150 rad/s; with :data:`ehafdd.decision.PRODUCT_RULE`.
-PRODUCT_CONFIG = BankConfig("imm-svsf-vbl", "independent", True, "data", "plant-identified")
+def bank_config(config: DiagnosisConfig) -> BankConfig:
+    """The benchmark's view of a :class:`ehafdd.defaults.DiagnosisConfig` (its filter part; the rule is separate).
+
+    Parameters
+    ----------
+    config : DiagnosisConfig
+        With ``r_source`` 'thesis' or 'data' (a head window: the benchmark's ``r_window_s``;
+        an absolute segment: the Test 1 segment, ``'test1'``).
+    """
+    if config.r_source == "thesis":
+        rs = "thesis"
+    elif config.r_source == "data":
+        rs = "data" if config.r_segment_s is None else "test1"
+    else:
+        raise ParameterError(f"benchmark: R from a file ({config.r_source}) is not a benchmark source")
+    bp = "given" if config.bank_params == "thesis" else config.bank_params
+    return BankConfig(config.strategy, config.bank, config.filtered, rs, bp, causal=config.causal)
+
+
+#: The product configuration (:data:`ehafdd.defaults.PRODUCT`, where its values are set): the one
+#: that scored best on the development seeds, with :data:`ehafdd.decision.PRODUCT_RULE`.
+PRODUCT_CONFIG = bank_config(PRODUCT)
 
 
 def default_configs(filtered: bool = True, r_source: str = "test1") -> tuple[BankConfig, ...]:
-    """Every strategy with both banks."""
-    return tuple(BankConfig(s, b, filtered, r_source) for s in _STRATEGIES for b in BANKS)
+    """Every thesis strategy (:func:`ehafdd.strategies.thesis_strategies`) with both banks."""
+    return tuple(BankConfig(s, b, filtered, r_source) for s in thesis_strategies() for b in BANKS)
 
 
 @dataclass(frozen=True)
@@ -240,7 +261,7 @@ def _noise_params(params: Any, run: pd.DataFrame | None, cfg: BankConfig, bench:
                   cache: dict) -> Any:  # fmt: skip
     if cfg.r_source == "thesis":
         return params
-    key = (cfg.r_source, cfg.filtered)
+    key = (cfg.r_source, cfg.filtered, cfg.causal)
     if key not in cache:
         if cfg.r_source == "test1":
             from ..plant import simulate
@@ -250,7 +271,7 @@ def _noise_params(params: Any, run: pd.DataFrame | None, cfg: BankConfig, bench:
         else:
             assert run is not None
             t0 = float(run["t"].iloc[0])
-            cache[key] = eq68_noise(run, cfg.filtered, (t0, t0 + bench.r_window_s), detrend=True)
+            cache[key] = eq68_noise(run, cfg.filtered, (t0, t0 + bench.r_window_s), detrend=True, causal=cfg.causal)
     R = dict(params.filters.measurement_noise_cov)
     meas = "filtered" if cfg.filtered else "unfiltered"
     for kind in ("ekf", "svsf"):
@@ -259,22 +280,25 @@ def _noise_params(params: Any, run: pd.DataFrame | None, cfg: BankConfig, bench:
 
 
 def eq68_noise(
-    run: pd.DataFrame, filtered: bool, segment_s: tuple[float, float], detrend: bool, position_var: float = 1e-12
+    run: pd.DataFrame,
+    filtered: bool,
+    segment_s: tuple[float, float],
+    detrend: bool,
+    position_var: float = 1e-12,
+    causal: bool = False,
 ) -> dict[str, Any]:
     """R of eq. (6-8) on a segment of a run: ``{"ekf": (2, 2), "svsf": (4, 4)}``, diagonal.
 
-    The measurement channels of :func:`ehafdd.measurements.measurements_from_run`
-    (filtered or not); ``detrend`` removes a least-squares line per channel instead of the
-    mean; the position entry is the encoder rule ``position_var`` (as ``reproduce``).
+    :func:`ehafdd.measurements.estimate_measurement_noise` on the measurement channels the
+    bank sees (zero-phase, or causal with ``causal``; filtered or not); ``detrend`` removes
+    a least-squares line per channel instead of the mean; the position entry is the
+    encoder rule ``position_var`` (as ``reproduce``).
     """
-    from ..measurements import measurements_from_run
-    from ..signals import measurement_noise_cov
+    from ..measurements import estimate_measurement_noise
 
-    meas = measurements_from_run(run, filtered=filtered)
-    full = measurement_noise_cov(meas.z_svsf, meas.t, start=segment_s[0], stop=segment_s[1], detrend=detrend)
-    d = np.diag(full).copy()
-    d[0] = position_var
-    return {"ekf": np.diag([d[0], d[3]]), "svsf": np.diag(d)}
+    r = estimate_measurement_noise(run, filtered, segment_s=segment_s, detrend=detrend, position_var=position_var,
+                                   causal=causal)  # fmt: skip
+    return {"ekf": r["ekf"], "svsf": r["svsf"]}
 
 
 def _gate_table(params: Any, source: str, window_s: float) -> Any:
@@ -283,10 +307,7 @@ def _gate_table(params: Any, source: str, window_s: float) -> Any:
         from .oracle import separability_map
 
         return separability_map(np.arange(5.0, 161.0, 5.0), window_s=window_s).table()
-    R = np.asarray(params.filters.measurement_cov("svsf", False))
-    dt = float(params.actuator.sample_time)
-    return model_separability_table(params, var_x=float(R[1, 1]) * 2 * dt * dt, var_dp=float(R[3, 3]),
-                                    window_s=window_s)  # fmt: skip
+    return bank_separability_table(params, window_s)
 
 
 def _cached_table(tables: dict, params: Any, source: str, rule: DecisionRule, config: str) -> Any:

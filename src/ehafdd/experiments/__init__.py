@@ -90,11 +90,11 @@ from .._version import __version__
 from ..degradation import WITHHELD, severity_test3
 from ..errors import EhafddError
 from ..imm import diagnose
+from ..measurements import estimate_measurement_noise as _measurement_noise
 from ..measurements import measurements_from_run
 from ..params import EHAParams, default_params
 from ..plant import simulate
 from ..scenarios import Scenario, builtin_scenarios, load_scenario
-from ..signals import measurement_noise_cov
 from ..strategies import get_strategy, strategy_names, thesis_strategies
 from .results import (
     SCHEMA,
@@ -355,7 +355,8 @@ def estimate_measurement_noise(
 ) -> dict[str, NDArray[np.float64]]:
     """R of eq. (6-8) for the EKF (2x2) and SVSF (4x4) on a segment of a run.
 
-    Diagonal only (the thesis's R are diagonal); the position variance is the encoder
+    The thesis form of :func:`ehafdd.measurements.estimate_measurement_noise` (zero-phase
+    measurements, channel means removed, the thesis segment by default).  Diagonal only (the thesis's R are diagonal); the position variance is the encoder
     rule ``position_var`` (resolution squared), not the sample variance of a ramp.
 
     Parameters
@@ -378,11 +379,7 @@ def estimate_measurement_noise(
     ----------
     Eq. (6-8) and Section 6.1 of the thesis (segment of Figure 6-3, R values).
     """
-    meas = measurements_from_run(run, filtered=filtered)
-    full = measurement_noise_cov(meas.z_svsf, meas.t, start=segment_s[0], stop=segment_s[1])
-    d = np.diag(full).copy()
-    d[0] = position_var
-    return {"ekf": np.diag([d[0], d[3]]), "svsf": np.diag(d), "svsf_diag": d}
+    return _measurement_noise(run, filtered, segment_s=segment_s, detrend=False, position_var=position_var)
 
 
 def params_with_noise(params: EHAParams, noise: dict[str, dict[str, NDArray[np.float64]]]) -> EHAParams:
