@@ -24,11 +24,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ehafdd.cli import main
+from ehafdd.decision import decide_samples, new_state
 from ehafdd.errors import DataError
-from ehafdd.imm import _schmitt, diagnose
+from ehafdd.imm import diagnose
 from ehafdd.metrics import argmax_decisions
 from ehafdd.model import simulate_lumped
 from ehafdd.monitor import ConditionMonitor, run_monitor
+
+#: The first release's defaults (printed R and parameters, IMM, unfiltered, hysteresis 0.1, no hold): the
+#: tests of the stream's mechanics below compare against library calls with those settings.
+FIRST_RELEASE = ["--r-source", "thesis", "--bank-params", "thesis", "--bank", "interacting", "--no-filtered",
+                 "--hysteresis", "0.1", "--hold", "0", "--no-levels"]  # fmt: skip
 
 N = 6000
 SWITCH = 3000
@@ -124,7 +130,7 @@ def _cli(argv, capsys):
 
 def test_cli_out_and_json_events_match_batch(csv_path, run_df, tmp_path, capsys, params):
     out = tmp_path / "probs.parquet"
-    rc, stdout, _ = _cli(["monitor", str(csv_path), "--strategy", "imm-svsf-vbl", "--chunk", "700",
+    rc, stdout, _ = _cli(["monitor", str(csv_path), "--strategy", "imm-svsf-vbl", *FIRST_RELEASE, "--chunk", "700",
                           "--decimate", "10", "--out", str(out), "--json"], capsys)  # fmt: skip
     assert rc == 0
     lines = [json.loads(s) for s in stdout.splitlines()]
@@ -172,7 +178,7 @@ def test_cli_follow_growing_file(run_df, tmp_path, capsys, params):
     th = threading.Thread(target=writer)
     th.start()
     out = tmp_path / "live.parquet"
-    rc, stdout, _ = _cli(["monitor", str(path), "--follow", "--idle-timeout", "0.8", "--strategy", "imm-ekf",
+    rc, stdout, _ = _cli(["monitor", str(path), "--follow", "--idle-timeout", "0.8", "--strategy", "imm-ekf", *FIRST_RELEASE,
                           "--chunk", "800", "--decimate", "1", "--out", str(out), "--json"], capsys)  # fmt: skip
     th.join()
     assert rc == 0
@@ -226,7 +232,7 @@ def test_cli_file_level_and_option_errors(tmp_path, capsys, csv_path):
         rc, _, err = _cli(["monitor", str(p), "--check"], capsys)
         assert rc == 2 and len(err.strip().splitlines()) == 1 and name in err, err
     for argv in (
-        ["monitor", str(csv_path)],  # no strategy
+        ["monitor", str(csv_path), "--r-window", "0"],
         ["monitor", str(csv_path), "--strategy", "imm-ekf", "--chunk", "0"],
         ["monitor", str(csv_path), "--strategy", "imm-ekf", "--hysteresis", "1.5"],
         ["monitor", str(csv_path), "--strategy", "imm-ekf", "--units", "position_m=parsec"],
@@ -280,9 +286,10 @@ def test_cli_missing_predict_reports_counts(run_df, tmp_path, capsys, params):
     rc, stdout, _ = _cli(["monitor", str(path), "--check", "--missing", "predict", "--json"], capsys)
     assert rc == 0 and json.loads(stdout)["missing"]["position_m"] == int(d["position_m"].isna().sum())
     out = tmp_path / "o.parquet"
-    rc, _, err = _cli(["monitor", str(path), "--strategy", "imm-ekf", "--out", str(out)], capsys)
+    rc, _, err = _cli(["monitor", str(path), "--strategy", "imm-ekf", *FIRST_RELEASE, "--out", str(out), "--quiet"],
+                      capsys)  # fmt: skip
     assert rc == 2 and "missing='predict'" in err and len(err.strip().splitlines()) == 1 and not out.exists()
-    rc, stdout, _ = _cli(["monitor", str(path), "--strategy", "imm-ekf", "--missing", "predict", "--chunk", "777",
+    rc, stdout, _ = _cli(["monitor", str(path), "--strategy", "imm-ekf", *FIRST_RELEASE, "--missing", "predict", "--chunk", "777",
                           "--decimate", "1", "--out", str(out), "--json"], capsys)  # fmt: skip
     assert rc == 0
     summary = json.loads(stdout.strip().splitlines()[-1])["summary"]
@@ -297,7 +304,7 @@ def test_cli_missing_predict_reports_counts(run_df, tmp_path, capsys, params):
 
 def test_sigkill_during_monitor_leaves_no_output(run_df, tmp_path):
     out = tmp_path / "killed.parquet"
-    cmd = [sys.executable, "-m", "ehafdd", "monitor", "-", "--strategy", "imm-ekf", "--chunk", "5000",
+    cmd = [sys.executable, "-m", "ehafdd", "monitor", "-", "--strategy", "imm-ekf", *FIRST_RELEASE, "--chunk", "5000",
            "--decimate", "1", "--row-group", "2000", "--out", str(out), "--quiet"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert proc.stdin is not None
@@ -329,6 +336,28 @@ def test_sigkill_during_monitor_leaves_no_output(run_df, tmp_path):
     assert rc.output_rows == 5 and out.exists() and not tmp.exists()
 
 
+def _first_release_schmitt(p, h, hold):
+    """The first release's trigger of ``diagnose``/``monitor`` (the former ``imm._schmitt``), as it was:
+    the reference that the one trigger of ``ehafdd.decision`` must reproduce sample for sample."""
+    out = np.empty(p.shape[0], dtype=np.int64)
+    d, cand, count = -1, -1, 0
+    for k in range(p.shape[0]):
+        c = int(np.argmax(p[k]))
+        if d < 0:
+            d = c
+        elif c != d and p[k, c] - p[k, d] > h:
+            if c == cand:
+                count += 1
+            else:
+                cand, count = c, 1
+            if count > hold:
+                d, cand, count = c, -1, 0
+        else:
+            cand, count = -1, 0
+        out[k] = d
+    return out
+
+
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**16), h=st.sampled_from([0.0, 0.05, 0.3]), hold=st.sampled_from([0, 1, 5, 40]))
 def test_decision_rule_hysteresis_and_hold(seed, h, hold):
@@ -338,11 +367,12 @@ def test_decision_rule_hysteresis_and_hold(seed, h, hold):
     logits = np.cumsum(rng.normal(0, 0.4, (T, n)), axis=0)
     p = np.exp(logits - logits.max(axis=1, keepdims=True))
     p /= p.sum(axis=1, keepdims=True)
-    whole = _schmitt(p, np.array([-1, -1, 0]), h, hold)
+    whole = decide_samples(p, 0.0, h, hold)
+    np.testing.assert_array_equal(whole, _first_release_schmitt(p, h, hold))
     # chunked with carried state == whole
-    state, parts, a = np.array([-1, -1, 0]), [], 0
+    state, parts, a = new_state(), [], 0
     for size in _partition(T, seed):
-        parts.append(_schmitt(p[a : a + size], state, h, hold))
+        parts.append(decide_samples(p[a : a + size], 0.0, h, hold, state=state))
         a += size
     np.testing.assert_array_equal(np.concatenate(parts), whole)
     if hold == 0:  # the rule of ehafdd.metrics
@@ -355,7 +385,7 @@ def test_decision_rule_hysteresis_and_hold(seed, h, hold):
 
 
 def test_cli_hold_option(csv_path, run_df, capsys, params):
-    rc, stdout, _ = _cli(["monitor", str(csv_path), "--strategy", "imm-svsf-vbl", "--hold", "0.005", "--json"],
+    rc, stdout, _ = _cli(["monitor", str(csv_path), "--strategy", "imm-svsf-vbl", *FIRST_RELEASE, "--hold", "0.005", "--json"],
                          capsys)  # fmt: skip
     assert rc == 0
     events = [json.loads(s) for s in stdout.splitlines()[:-1]]
@@ -370,7 +400,7 @@ def test_follow_sigterm_finalises_output(run_df, tmp_path):
     live = tmp_path / "live.csv"
     live.write_text(run_df.iloc[:3000].to_csv(index=False, float_format="%.17g"))
     out = tmp_path / "live.parquet"
-    cmd = [sys.executable, "-m", "ehafdd", "monitor", str(live), "--follow", "--strategy", "imm-ekf",
+    cmd = [sys.executable, "-m", "ehafdd", "monitor", str(live), "--follow", "--strategy", "imm-ekf", *FIRST_RELEASE,
            "--chunk", "1000", "--decimate", "100", "--out", str(out), "--json", "--quiet"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None

@@ -137,6 +137,24 @@ def test_cli_monitor_equals_cli_diagnose(strategy, tmp_path, capsys):
     pd.testing.assert_frame_equal(pd.read_parquet(b), pd.read_parquet(a), check_exact=True)
 
 
+def test_cli_product_monitor_equals_cli_product_diagnose(tmp_path, capsys):
+    """The product defaults (R from the first --r-window seconds, 200 ms confirmation, levels) stream exactly:
+    monitor reads the R window first, then diagnoses from the start; equal to diagnose on the whole log."""
+    src = tmp_path / "run.csv"
+    _run(n=6000, seed=5).to_csv(src, index=False)
+    a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    opts = ["--r-window", "0.25"]  # a window inside this short log; chunks of 333 end mid-window
+    assert main(["diagnose", str(src), "--out", str(a), "--json", *opts]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["config"]["bank_params"] == "plant-identified" and js["config"]["r_source"] == "data"
+    assert main(["monitor", str(src), "--chunk", "333", "--decimate", "1", "--out", str(b), "--json", *opts]) == 0
+    summary = json.loads(capsys.readouterr().out.splitlines()[-1])["summary"]
+    assert summary["config"]["r_diag"] == js["config"]["r_diag"]
+    got, want = pd.read_parquet(b), pd.read_parquet(a)
+    assert {"leakage_level", "friction_level"} <= set(want.columns)
+    pd.testing.assert_frame_equal(got, want, check_exact=True)
+
+
 # --------------------------------------------------------------------------- lost likelihood
 
 
@@ -201,7 +219,7 @@ def test_likelihood_status_rule():
 def _patched_reader(monkeypatch, df):
     import ehafdd.cli.cmd_diagnose as cd
 
-    monkeypatch.setattr(cd, "_read_run", lambda args, params: df)
+    monkeypatch.setattr(cd, "_read_run", lambda args, params, config: df)
 
 
 def test_diagnose_exit_3_never_a_clean_verdict(tmp_path, capsys, monkeypatch, past_the_boundary):
@@ -217,7 +235,8 @@ def test_diagnose_exit_3_never_a_clean_verdict(tmp_path, capsys, monkeypatch, pa
     src.write_text("t\n0\n")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rc = main(["diagnose", str(src), "--strategy", "imm-ekf", "--out", str(out), "--json"])
+        rc = main(["diagnose", str(src), "--strategy", "imm-ekf", "--r-source", "thesis", "--out", str(out), "--json",
+                   "--quiet"])  # fmt: skip
     cap = capsys.readouterr()
     summary = json.loads(cap.out)
     table = pd.read_parquet(out)

@@ -30,10 +30,14 @@ Definitions
   loads its on-disk cache, ``cache=True``) minus a steady call of the same length.
 * ``pipeline_us_per_step``: the same data as a run table (``t, omega_cmd, position_m,
   delta_p_pa, condition``) through ``ehafdd monitor``'s default pipeline without the file
-  I/O: :class:`ehafdd.monitor.ConditionMonitor` with the command's defaults (chunks of
-  10 000 rows, every 100th row kept), i.e. chunk validation, causal measurements, the
-  bank, smoothing, the decision rule, lost-likelihood location, change events and the
-  decimated diagnosis table, with every feature that is on by default.
+  I/O: the product configuration (:data:`ehafdd.defaults.PRODUCT` with the row's
+  strategy, :func:`ehafdd.monitor.prepare_monitor`; chunks of 10 000 rows, every 100th
+  row kept), i.e. chunk validation, filtered causal measurements, the product's bank,
+  smoothing, the decision rule with its confirmation, the level decisions,
+  lost-likelihood location, change events and the decimated diagnosis table, with
+  every feature that is on by default.  The kernel row is the interacting bank on
+  unfiltered measurements (the thesis's IMM), so the ratio also holds the difference
+  between the two banks.
   ``pipeline_over_kernel`` = pipeline / kernel time; the rule: **a feature may be on by
   default only while this ratio stays within** :data:`PIPELINE_BUDGET` **(1.2, i.e. 20 %)**.
 
@@ -229,11 +233,14 @@ def time_pipeline(
     strategy: str, run: pd.DataFrame, params: Any = None, chunk_rows: int = PIPELINE_CHUNK,
     decimate: int = PIPELINE_DECIMATE,
 ) -> Timing:  # fmt: skip
-    """One run of the default diagnosis pipeline (:class:`ehafdd.monitor.ConditionMonitor`) over ``run``.
+    """One run of the default diagnosis pipeline (the product configuration, :func:`ehafdd.monitor.prepare_monitor`).
 
-    The run is cut into ``chunk_rows``-row chunks beforehand (not timed); the monitor's
-    construction is not timed either.  The returned ``mu`` is the decision column of the
-    kept rows (float).
+    :data:`ehafdd.defaults.PRODUCT` with ``strategy``: its bank (independent or
+    interacting), filtered causal measurements, R by eq. (6-8) on the first second of
+    the run, the decision rule with its confirmation and the level decisions.  The run is
+    cut into ``chunk_rows``-row chunks beforehand (not timed); the monitor's
+    construction and the one-off R estimate are not timed either.  The returned ``mu``
+    is the decision column of the kept rows (float).
 
     Parameters
     ----------
@@ -246,10 +253,13 @@ def time_pipeline(
     decimate : int
         Keep every ``decimate``-th row (the ``ehafdd monitor`` default).
     """
-    from .monitor import ConditionMonitor
+    from .defaults import PRODUCT
+    from .monitor import prepare_monitor
 
     chunks = [run.iloc[a : a + chunk_rows] for a in range(0, len(run), chunk_rows)]
-    mon = ConditionMonitor(strategy, params=params, decimate=decimate)
+    cfg = PRODUCT.replace(strategy=strategy)
+    # set-up, not timed: the product bank and R by eq. 6-8 on the first r_window_s of the run (estimated once)
+    mon, _, _ = prepare_monitor(cfg, iter(chunks), params=params, decimate=decimate)
 
     def go() -> NDArray:
         frames = [mon.process(c)[1] for c in chunks]

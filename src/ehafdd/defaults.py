@@ -402,8 +402,8 @@ def noise_from_file(path: str, filtered: bool) -> dict[str, NDArray[np.float64]]
 
     The file holds ``ekf_filtered``, ``svsf_filtered`` (and/or the ``_unfiltered`` pair),
     each a 2x2 / 4x4 matrix or its diagonal, at the top level or in a
-    ``[filters.measurement_noise_cov]`` / ``measurement_noise_cov`` table (a parameter file
-    qualifies).
+    ``measurement_noise_cov`` or ``measurement_noise_diag`` table, itself at the top level
+    or under ``filters`` (a parameter file qualifies).
 
     Parameters
     ----------
@@ -428,11 +428,12 @@ def noise_from_file(path: str, filtered: bool) -> dict[str, NDArray[np.float64]]
     if not isinstance(data, dict):
         raise EhafddError(f"--r-source {path}: expected a table of R matrices")
     table: Any = data
-    for key in ("filters", "measurement_noise_cov"):
-        if isinstance(table, dict) and isinstance(table.get(key), dict):
+    if isinstance(table.get("filters"), dict):
+        table = table["filters"]
+    for key in ("measurement_noise_cov", "measurement_noise_diag"):
+        if isinstance(table.get(key), dict):
             table = table[key]
-    if isinstance(table, dict) and isinstance(table.get("measurement_noise_cov"), dict):
-        table = table["measurement_noise_cov"]
+            break
     meas = "filtered" if filtered else "unfiltered"
     out = {}
     for kind, n in (("ekf", 2), ("svsf", 4)):

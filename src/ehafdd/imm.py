@@ -40,8 +40,8 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from .decision import Decider, bank_separability_table, condition_levels, confirm_samples, decide_samples
-from .defaults import DecisionRule
-from .errors import DataError, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
+from .defaults import PRODUCT, DecisionRule, DiagnosisConfig, bank_parameters, resolve_noise
+from .errors import DataError, EhafddWarning, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
 from .filters import EHAModeModel, FilterState
 from .filters._linalg import symmetrize
 from .measurements import DEFAULT_CUTOFF_HZ, CausalMeasurements, Measurements, measurements_from_run
@@ -66,6 +66,7 @@ __all__ = [
     "IMMRunner",
     "DiagnosisResult",
     "diagnose",
+    "diagnose_with",
     "moving_average",
     "decide",
     "smooth_stream",
@@ -715,7 +716,14 @@ class IMMRunner:
         #: Counters: [repaired factorisations, ill-conditioned factorisations, samples without likelihood].
         self.stats = np.zeros(3, dtype=np.int64)
         self._history = np.zeros((0, n))
-        lv, fv = condition_levels(spec.params, spec.mode_numbers)
+        n_modes = len(spec.mode_numbers)
+        if self.levels:
+            try:
+                lv, fv = condition_levels(spec.params, spec.mode_numbers)
+            except ParameterError as exc:
+                raise ParameterError(f"level decisions need the levels of the 3 x 3 grid: {exc}") from None
+        else:
+            lv = fv = np.zeros(n_modes, dtype=np.int64)
         table = bank_separability_table(spec.params, rule.gate_window_s) if rule.gate_distance > 0 else None
         self._decider = Decider(spec.mode_numbers, lv, fv, rule, dt, table, levels=self.levels)
         self._smoothed = 0  # samples smoothed so far (the stream index of the next one)
@@ -1707,3 +1715,53 @@ def diagnose(
         leakage_level=dl,
         friction_level=df,
     )
+
+
+def diagnose_with(
+    run_df: pd.DataFrame,
+    config: DiagnosisConfig = PRODUCT,
+    params: EHAParams | None = None,
+    r_log: pd.DataFrame | None = None,
+    **options: Any,
+) -> DiagnosisResult:
+    """:func:`diagnose` with a :class:`ehafdd.defaults.DiagnosisConfig`: what ``ehafdd diagnose`` runs.
+
+    The bank's parameters are ``params`` (your actuator) or the configuration's packaged
+    set; R is the configuration's (:func:`ehafdd.defaults.resolve_noise`: by default
+    eq. 6-8 on the first second of ``run_df``), and every reason not to trust a data R is
+    issued as an :class:`ehafdd.errors.EhafddWarning`.  ``diagnose_with(run)`` is the
+    product configuration; ``diagnose_with(run, ehafdd.defaults.THESIS)`` gives the
+    numbers of ``ehafdd reproduce`` for the same run.
+
+    Parameters
+    ----------
+    run_df : pandas.DataFrame
+        The log (columns as :func:`diagnose`).
+    config : DiagnosisConfig
+        Default :data:`ehafdd.defaults.PRODUCT`.
+    params : EHAParams, optional
+    r_log : pandas.DataFrame, optional
+        Calibration log, when ``config.r_source`` names one.
+    **options
+        Further :func:`diagnose` options that the configuration does not set (``fast``,
+        ``missing``, ``consistency``, ``saturation``, ``psi_shape``, ``progress``, ...).
+
+    Returns
+    -------
+    DiagnosisResult
+
+    References
+    ----------
+    Thesis eq. (6-8) and Section 6.1 (R), Section 6.1.1 (decisions).
+    """
+    taken = {"strategy", "filtered", "interacting", "causal", "cutoff_hz", "rule", "levels", "hysteresis", "hold"}
+    clash = sorted(taken & set(options))
+    if clash:
+        raise ParameterError(f"diagnose_with: {', '.join(clash)} come from the configuration; use config.replace()")
+    p = bank_parameters(config) if params is None else params
+    pr, notes = resolve_noise(config, p, run_df, r_log)
+    for note in notes:
+        warnings.warn(f"R by eq. 6-8: {note}", EhafddWarning, stacklevel=2)
+    return diagnose(run_df, config.strategy, params=pr, filtered=config.filtered, interacting=config.interacting,
+                    causal=config.causal, cutoff_hz=config.cutoff_hz, rule=config.rule, levels=config.levels,
+                    **options)  # fmt: skip

@@ -608,7 +608,8 @@ def estimate_measurement_noise(
     (``causal=True``; the first samples, whose backward differences start from rest, are
     left out), filtered or not.  Diagonal only, as the thesis's R; the position entry is
     the encoder rule ``position_var`` (resolution squared), not the sample variance of a
-    moving piston.
+    moving piston.  Missing samples (NaN position or dP) and every sample a missing one
+    reaches through a difference stencil are left out.
 
     Parameters
     ----------
@@ -647,17 +648,21 @@ def estimate_measurement_noise(
     ----------
     Eq. (6-8) and Section 6.1 of the thesis (segment of Figure 6-3, R values; errata A13).
     """
+    gaps = any(c in run.columns and bool(run[c].isna().any()) for c in MEASURED_COLUMNS)
+    miss = "predict" if gaps else "error"
     if causal:
-        t, om, x, dp = check_run(run)
+        t, om, x, dp = check_run(run, missing=miss)
         dt = float(sample_time) if sample_time is not None else (float(np.median(np.diff(t))) if t.size > 1 else 1e-4)
         cm = CausalMeasurements(dt, filtered=filtered, cutoff_hz=cutoff_hz)
         meas = cm.process(om, x, dp, t)
     else:
-        meas = measurements_from_run(run, filtered=filtered, cutoff_hz=cutoff_hz)
+        meas = measurements_from_run(run, filtered=filtered, cutoff_hz=cutoff_hz, missing=miss)
     z = meas.z_svsf
     sel = noise_window_mask(meas.t, segment_s, window_s)
     if causal:
         sel[:_CAUSAL_STARTUP] = False
+    if gaps:  # missing samples (and the derived samples they touch) are left out
+        sel &= np.all(np.isfinite(z), axis=1)
     if int(sel.sum()) < 2:
         where = f"{segment_s[0]:g}-{segment_s[1]:g} s" if segment_s is not None else f"the first {window_s:g} s"
         raise DataError(f"R by eq. 6-8: {int(sel.sum())} samples in {where} of the log; need at least 2")

@@ -27,6 +27,23 @@ def run_df():
                          "delta_p_pa": x[:, 3] + rng.normal(0, 5.2e4, n), "condition": cond})  # fmt: skip
 
 
+def _confirmed_argmax(p, confirm):
+    """Reference of the product rule written out: the argmax must hold confirm + 1 samples to replace the decision."""
+    out = np.empty(p.shape[0], dtype=np.int64)
+    d, cand, run = -1, -1, 0
+    for k, c in enumerate(np.argmax(p, axis=1)):
+        if d < 0 or c == d:
+            d = c if d < 0 else d
+            cand, run = -1, 0
+        else:
+            run = run + 1 if c == cand else 1
+            cand = c
+            if run > confirm:
+                d, cand, run = c, -1, 0
+        out[k] = d
+    return out
+
+
 @pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_diagnose_json_and_output(run_df, tmp_path, capsys, fmt):
     src = tmp_path / f"run.{fmt}"
@@ -35,7 +52,9 @@ def test_diagnose_json_and_output(run_df, tmp_path, capsys, fmt):
     rc = main(["diagnose", str(src), "--strategy", "imm-ekf", "--out", str(out), "--json"])
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["strategy"] == "imm-ekf" and summary["filtered"] is False
+    # the product configuration with another strategy: filtered, independent bank, R from the log
+    assert summary["strategy"] == "imm-ekf" and summary["filtered"] is True and summary["interacting"] is False
+    assert summary["config"]["name"] == "custom" and summary["config"]["r_source"] == "data"
     assert summary["n_samples"] == len(run_df)
     table = pd.read_parquet(out)
     assert len(table) == len(run_df)
@@ -49,10 +68,9 @@ def test_diagnose_json_and_output(run_df, tmp_path, capsys, fmt):
     assert summary["final_mode"] in values[counts == counts.max()]
     assert smooth.shape == raw.shape
     truth = run_df["condition"].to_numpy()
-    # decisions: the Schmitt trigger (hysteresis 0.1) on the smoothed probabilities (independent: ehafdd.metrics)
-    from ehafdd.metrics import argmax_decisions
-
-    np.testing.assert_array_equal(dec, argmax_decisions(smooth, hysteresis=0.1))
+    # decisions: the product rule (argmax confirmed for 200 ms = 2000 samples) on the smoothed probabilities
+    np.testing.assert_array_equal(dec, _confirmed_argmax(smooth, 2000) + 1)
+    assert {"leakage_level", "friction_level"} <= set(table.columns)
     assert summary["accuracy"] == pytest.approx(np.mean(dec == truth))
     assert summary["coverage"] == 1.0 and summary["unknown_share"] == 0.0
     conf = summary["confusion"]

@@ -16,7 +16,10 @@ def test_diagnose_levels_columns(tmp_path):
     src = tmp_path / "run.csv"
     run.to_csv(src, index=False)
     out = tmp_path / "out.parquet"
-    assert main(["diagnose", str(src), "--strategy", "imm-ekf", "--levels", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(["diagnose", str(src), "--strategy", "imm-ekf", "--levels", "--hold", "0", "--out", str(out), "--quiet"])
+        == 0
+    )
     df = pd.read_parquet(out)
     assert df["leakage_level"].dtype == np.int8 and df["friction_level"].dtype == np.int8
     assert set(np.unique(df["leakage_level"])) <= {-1, 0, 1, 2}

@@ -191,6 +191,10 @@ def add_config_options(p: argparse.ArgumentParser, zero_phase: bool = True, leve
         g.add_argument("--zero-phase", action=argparse.BooleanOptionalAction, default=None,
                        help="offline measurements of the thesis: zero-phase Butterworth and central differences "
                        "(default: causal, as 'ehafdd monitor' streams them; --thesis: zero-phase)")  # fmt: skip
+    g.add_argument("--bank-params", default=None, choices=("thesis", "plant-identified"),
+                   help=f"packaged parameter set of the bank (default {PRODUCT.bank_params}: leakage and friction "
+                   f"identified on the rig over 15-150 rad/s; --thesis: {THESIS.bank_params}, the printed values); "
+                   "--params FILE replaces it")  # fmt: skip
     g.add_argument("--r-source", default=None, metavar="data|thesis|FILE",
                    help="measurement-noise covariance R: 'data' = eq. 6-8 on the first --r-window seconds of the "
                    "log, detrended, estimated once before the diagnosis (the default; a warning when that window "
@@ -250,6 +254,11 @@ def config_from_args(args: argparse.Namespace, stream: bool = False) -> tuple[An
     elif stream and base.zero_phase:
         ch["zero_phase"] = False
         given.append("causal measurements (a stream)")
+    if args.bank_params is not None:
+        if getattr(args, "params", None) is not None:
+            raise EhafddError("--bank-params names a packaged set; --params FILE gives your own: use one")
+        ch["bank_params"] = args.bank_params
+        given.append(f"--bank-params {args.bank_params}")
     if args.r_source is not None:
         rs = str(args.r_source)
         if rs not in ("data", "thesis"):

@@ -15,6 +15,7 @@ EXAMPLES = """\
   ehafdd calibrate --fit-dynamic              # entrained air (Section 5.2.4), friction-circuit compliance (Table 5-8)
   ehafdd calibrate --rig my_rig.toml --tables # residuals of another [rig] table
   ehafdd calibrate --fit --major-friction table_5_3   # major friction on Table 5-3 instead of Table 4-2
+  ehafdd calibrate --bank-params src/ehafdd/data/plant_identified.toml   # regenerate the product bank
 """
 
 
@@ -47,6 +48,14 @@ def register(sub: Any) -> None:
         "--dynamic", action="store_true", help="print the dynamic checks (Table 5-8, Table 5-13, reversal, 5.2.4)"
     )
     p.add_argument("--rig", metavar="FILE", default=None, help="start from the [rig] table of FILE (default: built-in)")
+    p.add_argument(
+        "--bank-params",
+        metavar="FILE",
+        default=None,
+        help="write the product's bank parameter set: the packaged thesis parameters with every leakage and "
+        "friction level identified on the rig's steady states at 15-150 rad/s (the packaged "
+        "plant_identified.toml is this file for the built-in rig)",
+    )
     p.set_defaults(func=run)
 
 
@@ -66,6 +75,16 @@ def run(args: argparse.Namespace) -> int:
     from ..calibration.transients import markdown_dynamic_tables
     from ..plant import load_rig_params, rig_params_to_toml
 
+    if args.bank_params is not None:
+        from ..evaluation.identified import plant_identified_params
+        from ..identify import save_params
+        from ._common import check_output
+
+        check_output(args.bank_params, "--bank-params", (".toml",))
+        ident = plant_identified_params(rig=None if args.rig is None else load_rig_params(args.rig))
+        print(save_params(ident, args.bank_params))
+        if not (args.fit or args.fit_dynamic or args.tables or args.figures or args.dynamic):
+            return 0
     rig = load_rig_params(args.rig)
     if not (args.fit or args.fit_dynamic or args.tables or args.figures or args.dynamic):
         args.fit = True
