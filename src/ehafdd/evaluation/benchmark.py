@@ -38,7 +38,7 @@ import pandas as pd
 from ..decision import PRODUCT_RULE, THESIS_RULE, DecisionRule, bank_separability_table, condition_levels, decide_all
 from ..defaults import PRODUCT, DiagnosisConfig
 from ..errors import ParameterError
-from ..strategies import strategy_names, thesis_strategies
+from ..strategies import strategy_names
 from .families import DEV_SEEDS, INPUT_KINDS, TEST_SEEDS, FamilySpec, ScenarioSpec, generate_scenario, scenario_specs
 from .oracle import DEFAULT_WINDOW_S, oracle_probabilities, replay_conditions, window_log_likelihoods
 from .scoring import RunScore, score_run, summarize
@@ -138,8 +138,8 @@ PRODUCT_CONFIG = bank_config(PRODUCT)
 
 
 def default_configs(filtered: bool = True, r_source: str = "test1") -> tuple[BankConfig, ...]:
-    """Every thesis strategy (:func:`ehafdd.strategies.thesis_strategies`) with both banks."""
-    return tuple(BankConfig(s, b, filtered, r_source) for s in thesis_strategies() for b in BANKS)
+    """Every registered strategy (:func:`ehafdd.strategies.strategy_names`) with both banks."""
+    return tuple(BankConfig(s, b, filtered, r_source) for s in strategy_names() for b in BANKS)
 
 
 @dataclass(frozen=True)
