@@ -252,6 +252,10 @@ def time_pipeline(
         Rows per chunk (the ``ehafdd monitor`` default).
     decimate : int
         Keep every ``decimate``-th row (the ``ehafdd monitor`` default).
+
+    References
+    ----------
+    Thesis eq. (6-8) (R of the product configuration), Section 6.1.1 (the smoothing).
     """
     from .defaults import PRODUCT
     from .monitor import prepare_monitor

@@ -189,6 +189,10 @@ class DiagnosisConfig:
     rule : DecisionRule
     levels : bool
         Also decide the leakage and friction levels (``leakage_level``, ``friction_level``).
+
+    References
+    ----------
+    Thesis eq. (6-8) and Section 6.1 (R on a segment of a run), Section 6.1.1 (decisions).
     """
 
     name: str
@@ -235,7 +239,13 @@ class DiagnosisConfig:
         return not self.zero_phase
 
     def replace(self, **changes: Any) -> DiagnosisConfig:
-        """Copy with ``changes``; the name becomes ``'custom'`` when a value changed (unless ``name`` is given)."""
+        """Copy with ``changes``; the name becomes ``'custom'`` when a value changed (unless ``name`` is given).
+
+        Parameters
+        ----------
+        **changes
+            Field values (as :func:`dataclasses.replace`).
+        """
         new = dataclasses.replace(self, **changes)
         if "name" not in changes and new != self:
             new = dataclasses.replace(new, name="custom")
@@ -254,7 +264,12 @@ class DiagnosisConfig:
         return f"R by eq. 6-8 on {where} of {src}{how}"
 
     def describe(self) -> str:
-        """One line: ``product (imm-svsf-vbl, independent bank, R by eq. 6-8 on the first 1 s of the log, ...)``."""
+        """One line: ``product (imm-svsf-vbl, independent bank, R by eq. 6-8 on the first 1 s of the log, ...)``.
+
+        References
+        ----------
+        Thesis eq. (6-8) (the data estimate of R).
+        """
         meas = ("filtered" if self.filtered else "unfiltered") + (" zero-phase" if self.zero_phase else " causal")
         parts = [self.strategy, f"{self.bank} bank", f"{meas} measurements", self.r_description(),
                  f"{self.bank_params} bank parameters", f"decision {self.rule.describe()}"]  # fmt: skip

@@ -999,7 +999,15 @@ class IMMRunner:
     def decide(
         self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None
     ) -> NDArray[np.int64]:
-        """Decisions continuing the previous chunks (:meth:`decide_all` without the levels)."""
+        """Decisions continuing the previous chunks (:meth:`decide_all` without the levels).
+
+        Parameters
+        ----------
+        smoothed : ndarray, shape (T, n)
+        likelihood_lost : ndarray of bool, shape (T,), optional
+        omega : ndarray, shape (T,), optional
+            Pump-speed command (a rule with a gate or a minimum speed needs it).
+        """
         return self.decide_all(smoothed, likelihood_lost, omega)[0]
 
     def decide_all(

@@ -578,6 +578,10 @@ def noise_window_mask(t: ArrayLike, segment_s: tuple[float, float] | None, windo
         Absolute bounds [s] (the thesis segment 1.1-1.9 s of Test 1); None: the head of the log.
     window_s : float
         Length of the head window [s] (with ``segment_s=None``).
+
+    References
+    ----------
+    Thesis eq. (6-8), Section 6.1 (the segment of Test 1).
     """
     tt = np.asarray(t, dtype=float)
     if segment_s is None:

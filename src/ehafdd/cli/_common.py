@@ -372,9 +372,8 @@ def read_calibration_log(args: argparse.Namespace, config: Any, params: EHAParam
     if not needs_log_file(config):
         return None
     from ..io import read_log
-    from .cmd_monitor import _units
 
-    return read_log(config.r_source, columns=args.columns, units=_units(args.units), resample=args.resample,
+    return read_log(config.r_source, columns=args.columns, units=units_option(args.units), resample=args.resample,
                     params=params, min_samples=2)  # fmt: skip
 
 
@@ -425,3 +424,21 @@ def announce_config(command: str, config: Any, given: list[str], warnings: list[
     for w in warnings:
         sys.stderr.write(f"ehafdd {command}: warning: {w}\n")
     sys.stderr.flush()
+
+
+def units_option(spec: str | None) -> dict[str, str] | None:
+    """``--units 'position_m=mm,delta_p_pa=psi'`` as a mapping (None when not given).
+
+    Parameters
+    ----------
+    spec : str or None
+    """
+    if not spec:
+        return None
+    out: dict[str, str] = {}
+    for item in spec.split(","):
+        if "=" not in item:
+            raise EhafddError(f"--units: expected CANONICAL=UNIT, got '{item.strip()}'")
+        k, v = (s.strip() for s in item.split("=", 1))
+        out[k] = v
+    return out

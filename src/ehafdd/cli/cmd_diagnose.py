@@ -106,7 +106,7 @@ def register(sub: Any) -> None:
 def _read_run(args: argparse.Namespace, params: Any, config: Any) -> pd.DataFrame:
     """Read and validate the run with :func:`ehafdd.io.read_log` (mapping, units, resampling, NaN)."""
     from ..io import min_diagnosis_samples, read_log
-    from .cmd_monitor import _units
+    from ._common import units_option as _units
 
     src = sys.stdin if args.run == "-" else args.run
     from ..imm import SMOOTHING_WINDOW

@@ -26,7 +26,10 @@ from ._common import (
     read_calibration_log,
     severity_thresholds,
     to_json,
+    units_option,
 )
+
+_units = units_option
 
 EXAMPLES = """\
   ehafdd monitor rig.parquet --out probs.parquet                      # the product configuration
@@ -111,18 +114,6 @@ def register(sub: Any) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
     add_params_option(p, BANK_PARAMS_HELP)
     p.set_defaults(func=run)
-
-
-def _units(spec: str | None) -> dict[str, str] | None:
-    if not spec:
-        return None
-    out: dict[str, str] = {}
-    for item in spec.split(","):
-        if "=" not in item:
-            raise EhafddError(f"--units: expected CANONICAL=UNIT, got '{item.strip()}'")
-        k, v = (s.strip() for s in item.split("=", 1))
-        out[k] = v
-    return out
 
 
 def run(args: argparse.Namespace) -> int:

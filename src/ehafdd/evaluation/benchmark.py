@@ -293,6 +293,21 @@ def eq68_noise(
     bank sees (zero-phase, or causal with ``causal``; filtered or not); ``detrend`` removes
     a least-squares line per channel instead of the mean; the position entry is the
     encoder rule ``position_var`` (as ``reproduce``).
+
+    Parameters
+    ----------
+    run : DataFrame
+    filtered : bool
+    segment_s : (float, float)
+        Absolute window [s].
+    detrend : bool
+    position_var : float
+        Position entry [m^2].
+    causal : bool
+
+    References
+    ----------
+    Thesis eq. (6-8), Section 6.1.
     """
     from ..measurements import estimate_measurement_noise
 
