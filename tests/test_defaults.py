@@ -222,3 +222,25 @@ def test_library_warns_about_an_untrustworthy_r_window():
     assert res.leakage_level is not None and res.rule == PRODUCT.rule
     with pytest.raises(ParameterError, match="come from the configuration"):
         diagnose_with(run, PRODUCT, filtered=False)
+
+
+def test_product_rule_is_undetermined_at_standstill():
+    """PRODUCT names nothing while the trailing-mean pump speed (100 ms) is below its minimum speed."""
+    from ehafdd.imm import diagnose_with
+
+    run, _, _ = _noisy_run(n=8000)
+    t = run["t"].to_numpy()
+    still = (t >= 0.2) & (t < 0.6)
+    run = run.assign(omega_cmd=np.where(still, 0.0, 100.0))
+    cfg = PRODUCT.replace(strategy="imm-ekf", r_window_s=0.15)
+    assert cfg.rule.min_speed_rad_s == 5.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", EhafddWarning)
+        res = diagnose_with(run, cfg)
+        off = diagnose_with(run, cfg.replace(rule=DecisionRule(confirm_s=0.2)))
+    # the 100 ms trailing mean drops below 5 rad/s 95 ms into the standstill; "undetermined" is then confirmed
+    # for 200 ms like any change, and the next condition again 200 ms after the speed is back
+    inside = (t >= 0.2 + 0.0951 + 0.2001) & (t < 0.6 + 0.2)
+    assert np.all(res.decision[inside] == 0) and np.all(res.leakage_level[inside] == -1)
+    assert np.all(off.decision[inside] >= 1)
+    assert np.all(res.decision[t < 0.2] == off.decision[t < 0.2])

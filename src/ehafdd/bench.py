@@ -656,14 +656,14 @@ def run_benchmark(
     for st in fast_names:
         first[st] = time_fast(specs.get(st, specs_fp), om, zs[st])
         if st in specs:
-            time_pipeline(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], p)  # compile / load the caches
+            time_pipeline(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], params)  # compile / load the caches
     for rnd in range(int(repeats)):
         say(f"round {rnd + 1}/{repeats}: fast path and pipeline {T} steps x {len(fast_names)}"
             + (f", reference {nref} steps, filterpy {nfp} steps" if rnd < slow_repeats else ""))  # fmt: skip
         for st in fast_names:
             keep("fast:" + st, time_fast(specs.get(st, specs_fp), om, zs[st]), T)
             if st in specs:
-                keep("pipe:" + st, time_pipeline(st, run, p), T)
+                keep("pipe:" + st, time_pipeline(st, run, params), T)
             if rnd < slow_repeats and st in specs:
                 keep("ref:" + st, time_reference(specs[st], om[:nref], zs[st][:nref]), nref)
         if use_fp and rnd < slow_repeats:

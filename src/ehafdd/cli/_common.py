@@ -211,6 +211,10 @@ def add_config_options(p: argparse.ArgumentParser, zero_phase: bool = True, leve
     g.add_argument("--hold", type=float, default=None, metavar="S",
                    help="a new condition must stay the candidate for S seconds before the decision changes "
                    f"(default {PRODUCT.rule.confirm_s:g}; --thesis: {THESIS.rule.confirm_s:g})")  # fmt: skip
+    g.add_argument("--min-speed", type=float, default=None, metavar="RAD_S",
+                   help="nothing is named (decision and levels undetermined, 0 / -1) while the trailing-mean pump "
+                   f"speed is below RAD_S (default {PRODUCT.rule.min_speed_rad_s:g}; --thesis: "
+                   f"{THESIS.rule.min_speed_rad_s:g}; 0 = off)")  # fmt: skip
     if levels:
         g.add_argument("--levels", action=argparse.BooleanOptionalAction, default=None,
                        help="also write leakage_level and friction_level (0 normal, 1 minor, 2 major, -1 "
@@ -288,6 +292,11 @@ def config_from_args(args: argparse.Namespace, stream: bool = False) -> tuple[An
             raise EhafddError(f"--hold must be >= 0 seconds, got {args.hold}")
         rule = DecisionRule(**{**rule.to_dict(), "confirm_s": float(args.hold)})
         given.append(f"--hold {args.hold:g}")
+    if args.min_speed is not None:
+        if not (math.isfinite(args.min_speed) and args.min_speed >= 0):
+            raise EhafddError(f"--min-speed must be a finite speed >= 0 rad/s, got {args.min_speed}")
+        rule = DecisionRule(**{**rule.to_dict(), "min_speed_rad_s": float(args.min_speed)})
+        given.append(f"--min-speed {args.min_speed:g}")
     if rule != base.rule:
         ch["rule"] = rule
     config = base.replace(**ch)
