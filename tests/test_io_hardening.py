@@ -307,7 +307,8 @@ def test_short_log_with_filtered_refused_with_the_minimum(tmp_path, capsys):
     rc, _, err = cli(["diagnose", p, "--strategy", "imm-ekf", "--filtered", "--out", tmp_path / "o.parquet"], capsys)
     assert rc == 2
     one_line(err, "too short", "50 samples", f"at least {need}")
-    rc, _, err = cli(["diagnose", p, "--strategy", "imm-ekf", "--out", tmp_path / "o.parquet"], capsys)
+    rc, _, err = cli(["diagnose", p, "--strategy", "imm-ekf", "--no-filtered", "--out", tmp_path / "o.parquet"],
+                     capsys)  # fmt: skip
     assert rc == 2 and "at least 200" in err
 
 

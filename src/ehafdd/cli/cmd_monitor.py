@@ -156,19 +156,27 @@ def run(args: argparse.Namespace) -> int:
         from ..live import paced
 
         chunks = paced(chunks, speed=args.speed)
-    r_log = read_calibration_log(args, config, params)
-    monitor, chunks, warnings = prepare_monitor(
-        config,
-        chunks,
-        params=params,
-        r_log=r_log,
-        decimate=args.decimate,
-        missing=args.missing,
-        saturation=args.saturation,
-        psi_shape=args.psi_shape,
-        severity=args.severity,
-        thresholds=severity_thresholds(args) if args.severity else None,
-    )
+    # the live page is up before the R window is read (it shows the wait)
+    publisher, server = _start_live(args, params, config.strategy) if args.serve else (None, None)
+    t0 = time.perf_counter()  # the run's wall time includes reading the R window
+    try:
+        r_log = read_calibration_log(args, config, params)
+        monitor, chunks, warnings = prepare_monitor(
+            config,
+            chunks,
+            params=params,
+            r_log=r_log,
+            decimate=args.decimate,
+            missing=args.missing,
+            saturation=args.saturation,
+            psi_shape=args.psi_shape,
+            severity=args.severity,
+            thresholds=severity_thresholds(args) if args.severity else None,
+        )
+    except BaseException:
+        if server is not None:
+            server.stop()
+        raise
     announce_config("monitor", config, given, warnings, quiet=args.quiet)
     record = config_record(config, monitor.spec.params, given, warnings)
     names = {c.number: c.short for c in params.conditions}
@@ -181,6 +189,8 @@ def run(args: argparse.Namespace) -> int:
             new = not os.path.exists(args.events) or os.path.getsize(args.events) == 0
             events_fh = open(args.events, "a", encoding="utf-8")
         except OSError as exc:
+            if server is not None:
+                server.stop()
             raise EhafddError(f"--events {args.events}: cannot open: {exc.strerror}") from None
         if new:
             events_fh.write("t,sample,from_condition,to_condition,probability\n")
@@ -211,17 +221,9 @@ def run(args: argparse.Namespace) -> int:
 
     bar = tqdm(unit="sample", unit_scale=True, desc=config.strategy, file=sys.stderr, leave=False,
                disable=args.quiet or not sys.stderr.isatty())  # fmt: skip
-    try:
-        publisher, server = _start_live(args, params, config.strategy) if args.serve else (None, None)
-    except BaseException:
-        bar.close()
-        if events_fh is not None:
-            events_fh.close()
-        raise
     old = None
     if args.follow or server is not None:  # SIGTERM ends a follow run like Ctrl-C: the output is finalised
         old = signal.signal(signal.SIGTERM, _raise_interrupt)
-    t0 = time.perf_counter()
     try:
         try:
             summary = run_monitor(chunks, monitor, out=args.out, on_event=on_event, on_chunk=bar.update,
