@@ -41,9 +41,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--figure", help="save the IMM-SVSF-VBL probabilities plot (unfiltered) here")
     ap.add_argument("--findings", action="store_true", help="also the VBL options, schemes and eq. 6-8 R runs")
     ap.add_argument("--dropouts", action="store_true", help="only the missing-sample table (lumped and rig)")
+    ap.add_argument("--gains", action="store_true", help="only the FBL gains and VBL saturation on condition 1")
     a = ap.parse_args(argv)
     if a.dropouts:
         dropouts()
+        return
+    if a.gains:
+        gains()
         return
     df = simulate("test1", plant="lumped", seed=0).to_pandas()
     print("| strategy | unfiltered IMM | unfiltered bank | filtered IMM | filtered bank |")
@@ -79,10 +83,53 @@ def main(argv: list[str] | None = None) -> None:
         findings(df, estimated)
 
 
+def gains() -> None:
+    """Median FBL gain (diagonal of K) and the share of samples outside the boundary layer, condition 1.
+
+    The condition-1 reference filter (``ehafdd.filters.svsf.SVSF``, thesis settings, thesis R) runs
+    alone on the first second of the lumped Test 1 run (condition 1), unfiltered measurements.
+    """
+    from ehafdd.filters.base import EHAModeModel
+    from ehafdd.filters.svsf import SVSF
+    from ehafdd.params import default_params
+
+    p = default_params()
+    f = p.filters
+    df = simulate("test1", plant="lumped", seed=0).to_pandas()
+    first = df[df["condition"] == 1]
+    meas = measurements_from_run(first)
+    z, u = meas.z_svsf, meas.omega
+    R = np.asarray(f.measurement_cov("svsf", False))
+    model = EHAModeModel.of(p.condition(1), p.actuator)
+    names = ("position", "velocity", "acceleration", "pressure")
+    psi = np.asarray(f.psi_fbl)
+    flt = SVSF(model, np.asarray(f.process_noise_cov), R, boundary="fbl", psi=psi, memory=f.svsf_memory)
+    state = flt.initial_state(f.initial_state, f.initial_cov)
+    diag_k, outside = [], []
+    u_prev = u[0]
+    for k in range(len(z)):
+        state, info = flt.step(state, u_prev, z[k])
+        u_prev = u[k]
+        diag_k.append(np.abs(np.diag(info.gain)))
+        outside.append(np.abs(info.innovation) > psi)
+    med = np.median(np.array(diag_k), axis=0)
+    share = np.mean(np.array(outside), axis=0)
+    print(
+        "FBL, condition 1: median |K_ii| "
+        + ", ".join(f"{n} {m:.2g}" for n, m in zip(names, med, strict=True))
+        + "; share of samples outside the layer (|E_i| > psi_i): "
+        + ", ".join(f"{n} {100 * x:.1f} %" for n, x in zip(names, share, strict=True))
+    )
+
+
 def dropouts(rate: float = 0.05, seed: int = 5) -> None:
     """Missing-sample table: accuracy on complete data -> with ``rate`` of position and dP dropped."""
     rng = np.random.default_rng(seed)
-    print("| data | " + " | ".join(f"{LABELS[s]} {'filt.' if f else 'unf.'}" for s in STRATEGIES for f in (False, True)) + " |")
+    print(
+        "| data | "
+        + " | ".join(f"{LABELS[s]} {'filt.' if f else 'unf.'}" for s in STRATEGIES for f in (False, True))
+        + " |"
+    )
     print("|---|" + "---|" * 6)
     for plant in ("lumped", "rig"):
         df = simulate("test1", plant=plant, seed=0).to_pandas()
