@@ -338,3 +338,21 @@ def test_reproduce_with_ten_conditions_writes_a_complete_report(tmp_path: Path) 
     assert len(diag) == 11 and diag[10].startswith("10,MedL,")
     back = ex.ReproductionSummary.read(tmp_path / "out" / "summary.json")
     assert back.meta.extra["condition_short"][-1] == "MedL"
+
+
+def test_reproduce_simulates_the_actuator_of_its_parameters():
+    """``reproduce --params`` runs the rig of that parameter file (its ``[rig]`` table), and the default
+    parameters give the default rig bit for bit."""
+    import dataclasses
+
+    from ehafdd.params import default_params
+    from ehafdd.plant import RigParams, simulate
+
+    p = default_params()
+    cfg = ex.ReproduceConfig(quick=True)
+    base = ex._simulate("test1", cfg, 0, p)
+    direct = simulate(ex.quick_scenario(ex.load_scenario("test1"), cfg.time_scale), plant="rig", seed=0).to_pandas()
+    np.testing.assert_array_equal(base["delta_p_pa"].to_numpy(), direct["delta_p_pa"].to_numpy())
+    stiffer = dataclasses.replace(p, rig={"seal_viscous": 2.0 * RigParams().seal_viscous})
+    other = ex._simulate("test1", cfg, 0, stiffer)
+    assert not np.allclose(other["delta_p_pa"].to_numpy(), base["delta_p_pa"].to_numpy())

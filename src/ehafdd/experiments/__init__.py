@@ -418,7 +418,7 @@ def _thesis_noise(params: EHAParams) -> dict[str, dict[str, NDArray[np.float64]]
 def _simulate(scenario: str | Scenario, cfg: ReproduceConfig, seed: int, params: EHAParams) -> pd.DataFrame:
     """One rig run; its true-condition labels are the conditions of the bank's ``params``."""
     sc = quick_scenario(load_scenario(scenario), cfg.time_scale)
-    df = simulate(sc, plant="rig", seed=seed).to_pandas()
+    df = simulate(sc, plant="rig", seed=seed, params=params).to_pandas()  # the actuator (and [rig] table) of params
     df["condition"] = sc.condition_labels(params)
     return df
 
