@@ -42,6 +42,10 @@ for strategy in all_strategies():
 # %%
 # Probability of the true condition over time
 # -------------------------------------------
+# Minor leakage (from 1 s) is recognised by every bank between the pump reversals; major
+# friction (from 2.5 s) by none of them within its 1.5 s: the major-friction mode of the filter
+# model settles slowly (see :doc:`/errata`), and the longer tests of the thesis are needed to
+# separate it.
 fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), gridspec_kw={"height_ratios": [2, 1]})
 t = run["t"].to_numpy()
 for strategy, res in results.items():
@@ -52,7 +56,7 @@ for edge in (1.0, 2.5):
     ax1.axvline(edge, color="k", ls=":")
 ax1.set_ylabel("smoothed probability\nof the true condition")
 ax1.set_xlabel("time [s]")
-ax1.legend(fontsize="small", ncol=3, loc="lower right")
+ax1.legend(fontsize="small", ncol=5, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
 names = [s.label for s in results]
 ax2.barh(names, [r.accuracy() for r in results.values()], color=[s.color for s in results])
 ax2.set_xlim(0, 1)

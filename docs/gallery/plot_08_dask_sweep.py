@@ -35,5 +35,4 @@ print(table[["strategy", "leak_volts", "seed", "label", "fault_accuracy", "detec
 # The leakage valve opens as its voltage falls (at 1.75 V the leakage is the major one of the
 # nine conditions); mean over the seeds with one standard deviation.
 fig = plot_sweep(table)
-fig.set_size_inches(8, 4)
 plt.show()
