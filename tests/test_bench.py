@@ -56,6 +56,12 @@ def test_run_benchmark_schema_and_positive_numbers():
         assert v["compile_time_s"] >= 0
         # the fast path and the reference agree on the slice timed
         assert v["max_abs_diff_vs_reference"] < 1e-8
+        # the severity row and the pipeline with severity, measured in the same rounds
+        for k in ("severity_us_per_step", "pipeline_severity_us_per_step", "pipeline_severity_over_kernel"):
+            assert v[k] > 0 and math.isfinite(v[k])
+        assert v["pipeline_severity_over_kernel"] == pytest.approx(
+            v["pipeline_severity_us_per_step"] / v["fast_us_per_step"]
+        )
     assert d["filterpy_us_per_step"] > 0
     assert d["speedup_vs_filterpy"] == pytest.approx(
         d["filterpy_us_per_step"] / d["strategies"]["imm-ekf"]["fast_us_per_step"]
@@ -63,7 +69,7 @@ def test_run_benchmark_schema_and_positive_numbers():
     assert d["filterpy_exact_max_abs_diff"] < 1e-6
     json.dumps(d)  # JSON-serialisable as it is
     table = res.table()
-    assert "imm-svsf-vbl" in table and "filterpy" in table
+    assert "imm-svsf-vbl" in table and "filterpy" in table and "pipe+sev" in table
     df = res.to_pandas()
     assert list(df["strategy"]) == list(strategy_names())
 

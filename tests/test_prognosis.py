@@ -178,3 +178,58 @@ def test_true_severity_end_points():
     fric = GrowthCase("friction", "accelerating", 100.0, lead_s=10.0)
     got = true_severity(fric, t, rig)
     assert got[1] == pytest.approx(float(rig.friction_force(0.02, 2.5)))
+
+
+def test_orifice_coordinate_round_trip_and_threshold():
+    """z = 2 - sqrt((y* - b) / (y - b)): 1 at the threshold, inverted exactly, sd by the derivative."""
+    s = PrognosisSettings(threshold=1000.0, detection_level=700.0, transform="orifice", baseline=500.0)
+    assert s.to_tracked(1000.0, 0.0)[0] == pytest.approx(1.0)
+    for y in (520.0, 700.0, 1000.0, 2500.0):
+        z, zsd = s.to_tracked(y, 10.0)
+        back, dydz = s.from_tracked(z)
+        assert back == pytest.approx(y, rel=1e-12)
+        eps = 1e-6
+        num = (s.to_tracked(y + eps, 0.0)[0] - s.to_tracked(y - eps, 0.0)[0]) / (2 * eps)
+        assert zsd == pytest.approx(10.0 * num, rel=1e-5)  # delta method, checked by finite differences
+        assert dydz == pytest.approx(1.0 / num, rel=1e-5)
+    with pytest.raises(ParameterError, match="baseline"):
+        PrognosisSettings(threshold=1000.0, transform="orifice", baseline=1200.0)
+    with pytest.raises(ParameterError, match="transform"):
+        PrognosisSettings(transform="cubic")
+
+
+def test_orifice_coordinate_predicts_a_closing_throttle():
+    """A throttle whose open area falls linearly in time: the force excess grows as 1/area^2 (a blow-up).
+    In the orifice coordinate the linear model predicts the crossing (analytic) within 3 %; on the
+    force itself the same model is far late."""
+    b, thr, k = 500.0, 1000.0, 200.0 * 1.0**2  # excess = k / area^2, area(t) = 1 - t / 120
+    t = np.arange(0.0, 100.0, 0.5)
+    area = 1.0 - t / 120.0
+    y = b + k / area**2
+    t_cross = 120.0 * (1.0 - np.sqrt(k / (thr - b)))  # b + k / area^2 = thr
+    common = dict(threshold=thr, detection_level=600.0, models=("linear",))
+    ori = DegradationTracker(PrognosisSettings(**common, transform="orifice", baseline=b))
+    ident = DegradationTracker(PrognosisSettings(**common))
+    t_now = 0.5 * t_cross
+    for tt, yy in zip(t, y, strict=True):
+        if tt > t_now:
+            break
+        ori.update(tt, yy, 1.0)
+        ident.update(tt, yy, 1.0)
+    true_remaining = t_cross - ori.t
+    assert ori.predict().remaining_s == pytest.approx(true_remaining, rel=0.03)
+    assert ident.predict().remaining_s > 1.3 * true_remaining
+
+
+def test_evidence_restarts_at_detection():
+    """The models' log evidence is zero at the first point above the detection level."""
+    s = PrognosisSettings(threshold=50.0, detection_level=10.0)
+    tr = DegradationTracker(s)
+    for k in range(40):
+        tr.update(float(k), 0.1 * k, 0.5)
+    assert not tr.detected and np.any(tr.log_evidence != 0.0)
+    k = 40
+    while not tr.detected:
+        tr.update(float(k), 0.1 * k + 0.02 * (k - 40) ** 2, 0.5)
+        k += 1
+    np.testing.assert_array_equal(tr.log_evidence, 0.0)

@@ -94,12 +94,29 @@ def test_leakage_percentage_on_exact_steady_data(params, excess):
     assert res.columns["leakage_pct_ref"][-1] == pytest.approx(100 * (1 - v_ref / vn_ref), abs=0.3)
 
 
+def test_friction_excess_law_recovered(params):
+    """A law of eq. (6-2) with excess quadratic and viscous terms over the normal level, seen at
+    two speeds, is recovered exactly at 20 mm/s (the estimator's own law: no shape error)."""
+    n = params.friction["normal"]
+    law = (n.a1 + 2.0e6, n.a2 + 5.0e3, n.a3)
+    cond = _condition(params, params.condition(1).leakage.coefficient, friction=law)
+    run = _steady_log(params, cond, [94.25, -60.0, 120.0, -94.25], seconds=3.0)
+    res = estimate_severity(run, params)
+    v = 0.02
+    expect = law[1] * v + law[0] * v * v + law[2]
+    assert res.columns["friction_force_n"][-1] == pytest.approx(expect, rel=0.005)
+    # the one-sigma band is honest: the error is within three of them
+    assert abs(res.columns["friction_force_n"][-1] - expect) < 3 * res.columns["friction_force_sd_n"][-1] + 1.0
+
+
 def test_friction_between_named_levels(params):
-    """A friction law halfway between minor and major (index 1.5) is recovered at 20 mm/s."""
+    """A friction law halfway between minor and major (index 1.5) is recovered at 20 mm/s
+    (within 2 %: its Coulomb term differs from the normal level's, which the excess law
+    cannot represent; seen over the speeds a random-step duty cycle covers)."""
     fmin, fmaj = params.friction["minor"], params.friction["major"]
     mid = tuple(0.5 * (getattr(fmin, k) + getattr(fmaj, k)) for k in ("a1", "a2", "a3"))
     cond = _condition(params, params.condition(1).leakage.coefficient, friction=mid)
-    run = _steady_log(params, cond, [94.25, -94.25, 94.25], seconds=3.0)
+    run = _steady_log(params, cond, [94.25, -60.0, 120.0, -94.25], seconds=3.0)
     res = estimate_severity(run, params)
     v = 0.02
     expect = mid[1] * v + mid[0] * v * v + mid[2]  # eq. (6-2) by hand

@@ -51,6 +51,7 @@ __all__ = [
     "DEFAULT_THRESHOLDS",
     "PrognosisEvent",
     "SeverityMonitor",
+    "default_prognosis_settings",
 ]
 
 #: How a value the thesis withholds is shown.
@@ -66,6 +67,47 @@ GROWTH_THRESHOLDS: Mapping[str, Mapping[str, float]] = {
 }
 
 _SEVERITY_COLUMN = {"leakage": "leakage_pct_ref", "friction": "friction_force_n"}
+
+
+def default_prognosis_settings(
+    fault: str, threshold: float | None = None, params: EHAParams | None = None
+) -> PrognosisSettings:
+    """The degradation tracker's settings for a fault.
+
+    Leakage (``leakage_pct_ref``, %) is tracked as it is.  Friction (``friction_force_n``) is
+    tracked in the orifice coordinate (:class:`ehafdd.prognosis.PrognosisSettings`): the
+    rig's friction fault is fluid pushed through a throttling valve (thesis Section 4.3.2),
+    whose force excess grows as the inverse square of the valve's open area, with the
+    normal level's force at 20 mm/s (the parameter file's normal friction law, eq. 6-2) as
+    the baseline.  The detection level keeps its place relative to the threshold as in
+    :data:`GROWTH_THRESHOLDS` (leakage: the same fraction of the threshold; friction: the
+    same fraction of the way from the baseline to the threshold).
+
+    Parameters
+    ----------
+    fault : {'leakage', 'friction'}
+    threshold : float, optional
+        Default: :data:`GROWTH_THRESHOLDS`.
+    params : EHAParams, optional
+        Parameter set of the friction baseline.
+    """
+    g = GROWTH_THRESHOLDS[fault]
+    thr = float(g["threshold"] if threshold is None else threshold)
+    det = g["detection_level"] * thr / g["threshold"]
+    if fault == "leakage":
+        return PrognosisSettings(threshold=thr, detection_level=det)
+    from .severity import FRICTION_REFERENCE_VELOCITY_M_S, SeverityModel
+
+    base = float(SeverityModel.from_params(params).normal_friction(FRICTION_REFERENCE_VELOCITY_M_S))
+    if not thr > base:
+        raise EhafddError(
+            f"friction threshold {thr:g} N must exceed the normal friction force at 20 mm/s ({base:.0f} N)"
+        )
+    # the same fraction of the way from the baseline to the threshold as the family's levels
+    det = base + (g["detection_level"] - base) * (thr - base) / (g["threshold"] - base)
+    return PrognosisSettings(threshold=thr, detection_level=det, transform="orifice", baseline=base)
+
+
 _SEVERITY_SD_COLUMN = {"leakage": "leakage_pct_ref_sd", "friction": "friction_force_sd_n"}
 
 
@@ -383,8 +425,7 @@ def evaluate_growth(
             progress(case)
         ps = None if prognosis_settings is None else prognosis_settings.get(case.fault)
         if ps is None:
-            g = GROWTH_THRESHOLDS[case.fault]
-            ps = PrognosisSettings(threshold=g["threshold"], detection_level=g["detection_level"])
+            ps = default_prognosis_settings(case.fault, params=params)
         sim = simulate(growth_scenario(case, params=params), plant="rig", seed=case.seed, params=params, rig=rig)
         df = sim.to_pandas(true_state=False)
         del sim
@@ -489,10 +530,7 @@ class SeverityMonitor:
         self.params = params
         self._last_decision: int | None = None
         self.thresholds = thr
-        det = {k: GROWTH_THRESHOLDS[k]["detection_level"] * thr[k] / GROWTH_THRESHOLDS[k]["threshold"] for k in thr}
-        self.trackers = {
-            k: DegradationTracker(PrognosisSettings(threshold=thr[k], detection_level=det[k])) for k in thr
-        }
+        self.trackers = {k: DegradationTracker(default_prognosis_settings(k, thr[k], params)) for k in thr}
         self.report_every_s = float(report_every_s)
         self.change_fraction = float(change_fraction)
         self._next_t = {k: -np.inf for k in thr}
@@ -540,7 +578,7 @@ class SeverityMonitor:
                 tr.update(float(tt[i]), float(y[i]), float(sd[i]))
                 if not np.isfinite(tr.level):
                     continue
-                self._detected[q] = self._detected[q] or tr.level > tr.settings.detection_level
+                self._detected[q] = tr.detected
                 if not self._detected[q]:
                     continue
                 p = tr.predict()

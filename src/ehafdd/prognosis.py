@@ -66,6 +66,10 @@ __all__ = [
 
 
 MODELS = ("linear", "quadratic", "exponential")
+#: Coordinates in which the trend models run (see :class:`PrognosisSettings`).
+TRANSFORMS = ("identity", "orifice")
+#: Floor of the excess over the baseline in the orifice coordinate (fraction of the threshold's).
+_ORIFICE_FLOOR = 1e-2
 
 
 @dataclass(frozen=True)
@@ -104,6 +108,22 @@ class PrognosisSettings:
         Central probability of the reported interval.
     seed : int
         Seed of the draws (results are reproducible).
+    transform : {'identity', 'orifice'}
+        Coordinate of the trend models.  ``identity``: the series normalised by the
+        threshold, ``z = y / y*``.  ``orifice``: for a severity that is a force produced by
+        a flow pushed through a throttling orifice (the friction circuit of the thesis's rig,
+        eq. 5-9), ``z = 2 - sqrt((y* - b) / (y - b))`` with ``b`` the ``baseline``: the
+        excess force over the baseline grows as the inverse square of the orifice's open
+        area, so ``z`` is an affine function of the open area (z = 1 at the threshold) and a
+        valve closing steadily makes it grow linearly in time, where ``y`` itself blows up.
+    baseline : float
+        ``b`` of the orifice coordinate: the severity of the unfaulted actuator (below the
+        threshold).
+    evidence_from_detection : bool
+        Start the models' log evidence afresh when the level first exceeds
+        ``detection_level``: they then compete on the growth they are meant to describe,
+        not on the flat history before it (which every model fits, the exponential one
+        only through its floor).
     """
 
     threshold: float = 50.0
@@ -120,6 +140,9 @@ class PrognosisSettings:
     n_draws: int = 3000
     confidence: float = 0.9
     seed: int = 0
+    transform: str = "identity"
+    baseline: float = 0.0
+    evidence_from_detection: bool = True
 
     def __post_init__(self) -> None:
         models = tuple(self.models) if not isinstance(self.models, str) else (self.models,)
@@ -144,6 +167,47 @@ class PrognosisSettings:
             raise ParameterError(f"PrognosisSettings.confidence must be in (0, 1), got {self.confidence!r}")
         if int(self.n_draws) < 100:
             raise ParameterError(f"PrognosisSettings.n_draws must be >= 100, got {self.n_draws!r}")
+        if self.transform not in TRANSFORMS:
+            raise ParameterError(f"PrognosisSettings.transform must be one of {TRANSFORMS}, got {self.transform!r}")
+        if not np.isfinite(self.baseline):
+            raise ParameterError(f"PrognosisSettings.baseline must be finite, got {self.baseline!r}")
+        if self.transform == "orifice" and not self.baseline < self.threshold:
+            raise ParameterError(
+                f"PrognosisSettings.baseline ({self.baseline!r}) must be below the threshold ({self.threshold!r})"
+            )
+
+    def to_tracked(self, y: float, sd: float) -> tuple[float, float]:
+        """The tracked coordinate z of a severity ``y`` and the standard deviation of z.
+
+        Parameters
+        ----------
+        y : float
+            Severity (series unit).
+        sd : float
+            Its standard deviation.
+        """
+        thr = self.threshold
+        if self.transform == "identity":
+            return y / thr, sd / thr
+        span = thr - self.baseline
+        ex = max(y - self.baseline, _ORIFICE_FLOOR * span)
+        u = float(np.sqrt(span / ex))
+        return 2.0 - u, 0.5 * u * sd / ex
+
+    def from_tracked(self, z: float) -> tuple[float, float]:
+        """The severity of a tracked value z and the derivative dy/dz (inverse of :meth:`to_tracked`).
+
+        Parameters
+        ----------
+        z : float
+            Tracked value.
+        """
+        thr = self.threshold
+        if self.transform == "identity":
+            return z * thr, thr
+        span = thr - self.baseline
+        u = max(2.0 - z, float(np.sqrt(1.0 / 1e6)))  # z >= 2 is an infinitely closed orifice: cap
+        return self.baseline + span / (u * u), 2.0 * span / u**3
 
     def replace(self, **changes: Any) -> PrognosisSettings:
         """Copy with fields replaced."""
@@ -214,7 +278,7 @@ def format_prognosis(p: Prognosis, unit: str = "%", quantity: str = "leakage") -
 
 
 class _TrendFilter:
-    """Kalman filter of one degradation model on the normalised series z = y / threshold."""
+    """Kalman filter of one degradation model on the tracked series z (threshold at z = 1)."""
 
     def __init__(self, model: str, s: PrognosisSettings) -> None:
         self.model = model
@@ -342,6 +406,7 @@ class DegradationTracker:
         self.log_evidence = np.zeros(len(self.filters))
         self.t: float | None = None
         self.n_updates = 0
+        self.detected = False
         self._rng = np.random.default_rng(self.settings.seed)
 
     @property
@@ -357,7 +422,7 @@ class DegradationTracker:
         if self.t is None:
             return float("nan")
         lv = np.array([f.level[0] for f in self.filters])
-        return float(self.weights @ lv) * self.settings.threshold
+        return self.settings.from_tracked(float(self.weights @ lv))[0]
 
     def update(self, t: float, y: float, sd: float = 0.0) -> None:
         """Add one point of the severity series (NaN points are skipped).
@@ -373,9 +438,7 @@ class DegradationTracker:
         """
         if not (np.isfinite(t) and np.isfinite(y)):
             return
-        thr = self.settings.threshold
-        z = float(y) / thr
-        zsd = (float(sd) if np.isfinite(sd) else 0.0) / thr
+        z, zsd = self.settings.to_tracked(float(y), float(sd) if np.isfinite(sd) else 0.0)
         if self.t is not None:
             dt = float(t) - self.t
             if dt < 0:
@@ -388,6 +451,10 @@ class DegradationTracker:
             self.log_evidence = forget * self.log_evidence + lls
         self.t = float(t)
         self.n_updates += 1
+        if not self.detected and self.level > self.settings.detection_level:
+            self.detected = True
+            if self.settings.evidence_from_detection:
+                self.log_evidence = np.zeros(len(self.filters))
 
     def predict(self) -> Prognosis:
         """Predict the threshold crossing from the current state."""
@@ -397,9 +464,9 @@ class DegradationTracker:
             return Prognosis(np.nan, np.nan, np.nan, np.nan, np.nan, np.nan, np.nan, thr)
         w = self.weights
         lv = np.array([f.level for f in self.filters])
-        level = float(w @ lv[:, 0]) * thr
-        level_sd = float(np.sqrt(w @ (lv[:, 1] ** 2 + (lv[:, 0] - w @ lv[:, 0]) ** 2))) * thr
-        slope = float(w @ lv[:, 2]) * thr
+        level, dydz = s.from_tracked(float(w @ lv[:, 0]))
+        level_sd = float(np.sqrt(w @ (lv[:, 1] ** 2 + (lv[:, 0] - w @ lv[:, 0]) ** 2))) * dydz
+        slope = float(w @ lv[:, 2]) * dydz
         counts = np.floor(w * s.n_draws).astype(int)
         counts[np.argmax(w)] += int(s.n_draws) - counts.sum()
         tau = np.concatenate([f.draw_remaining(int(c), self._rng) for f, c in zip(self.filters, counts, strict=True)])
@@ -523,7 +590,7 @@ def track_prognosis(
         tr.update(float(tt[i]), float(y[i]), float(sd[i]))
         if tr.t is None:
             continue
-        detected = detected or tr.level > s.detection_level
+        detected = tr.detected
         if detected:
             p = tr.predict()
         else:

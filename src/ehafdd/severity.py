@@ -114,12 +114,19 @@ class SeveritySettings:
         Friction is estimated only above this piston speed [m/s].
     settle_s : float
         Blocks starting less than this after a command step are not used [s].
+    friction_settle_s : float
+        The friction filter also leaves out blocks starting less than this after a command
+        step [s]: a friction that comes from fluid pushed through a throttle (the rig's
+        friction circuit) builds up with the compressibility of that circuit, slower the
+        more the throttle is closed, so the force is steady later than the flow.
     step_threshold_rad_s : float
         A change of the pump-speed command between two samples larger than this is a step.
     leakage_random_walk : float
         Random-walk intensity of the excess leakage conductance [m^3/(s Pa) per sqrt(s)].
     friction_random_walk : float
-        Random-walk intensity of the friction severity index [1/sqrt(s)].
+        Random-walk intensity of the excess quadratic friction coefficient da1
+        [N s^2/m^2 per sqrt(s)]; the excess viscous coefficient da2 walks with this times
+        ``friction_speed_scale_m_s`` (so both terms move the force alike at that speed).
     model_error_fraction : float
         Floor of the flow-balance error as a fraction of the pump flow (model mismatch).
     friction_model_error_n : float
@@ -130,7 +137,14 @@ class SeveritySettings:
     leakage_prior_sd : float
         Standard deviation of the excess conductance at start and after a re-opening.
     friction_prior_sd : float
-        Same for the friction index.
+        Standard deviation of da1 at start and the amount re-added at a re-opening
+        [N s^2/m^2] (da2: times ``friction_prior_speed_m_s``).
+    friction_speed_scale_m_s : float
+        Speed that scales the da2 walk from the da1 walk [m/s] (a typical operating speed).
+    friction_prior_speed_m_s : float
+        Speed that scales the da2 prior from the da1 prior [m/s]: below the operating
+        speeds, so that a new excess seen at one speed only is extrapolated mostly as the
+        v^2 (orifice) term until speeds apart separate the two.
     reference_speed_rad_s : float
         Pump speed of ``leakage_pct_ref`` [rad/s].
     friction_reference_velocity_m_s : float
@@ -141,15 +155,18 @@ class SeveritySettings:
     min_speed_rad_s: float = 15.0
     min_velocity_m_s: float = 2e-3
     settle_s: float = 0.15
+    friction_settle_s: float = 0.5
     step_threshold_rad_s: float = 1.0
     leakage_random_walk: float = 2e-12
-    friction_random_walk: float = 2e-3
+    friction_random_walk: float = 1e4
     model_error_fraction: float = 0.01
     friction_model_error_n: float = 10.0
     change_sigma: float = 4.0
     change_blocks: int = 5
     leakage_prior_sd: float = 2e-10
-    friction_prior_sd: float = 1.5
+    friction_prior_sd: float = 3e6
+    friction_speed_scale_m_s: float = 0.03
+    friction_prior_speed_m_s: float = 0.01
     reference_speed_rad_s: float = REFERENCE_SPEED_RAD_S
     friction_reference_velocity_m_s: float = FRICTION_REFERENCE_VELOCITY_M_S
 
@@ -166,11 +183,21 @@ class SeveritySettings:
             "change_sigma",
         )
         positive += ("leakage_prior_sd", "friction_prior_sd", "reference_speed_rad_s")
-        positive += ("friction_reference_velocity_m_s",)
+        positive += (
+            "friction_reference_velocity_m_s",
+            "friction_speed_scale_m_s",
+            "friction_prior_speed_m_s",
+        )
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ParameterError(f"SeveritySettings.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("settle_s", "leakage_random_walk", "friction_random_walk", "model_error_fraction"):
+        for name in (
+            "settle_s",
+            "friction_settle_s",
+            "leakage_random_walk",
+            "friction_random_walk",
+            "model_error_fraction",
+        ):
             if getattr(self, name) < 0:
                 raise ParameterError(f"SeveritySettings.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.friction_model_error_n < 0:
@@ -280,6 +307,46 @@ class SeverityModel:
         c = self.friction_coefficients(index)
         return c[..., 1] * v + (c[..., 0] * v * v + c[..., 2]) * np.sign(v)
 
+    def normal_friction(self, velocity: ArrayLike) -> NDArray[np.float64]:
+        """Friction force of the normal level (the first of the family) at ``velocity`` [N] (eq. 6-2)."""
+        return self.friction_force(velocity, 0.0)
+
+    def excess_coefficients(self, da1: ArrayLike, da2: ArrayLike) -> NDArray[np.float64]:
+        """(a1, a2, a3) of the normal level plus the excess (da1, da2), shape (..., 3).
+
+        Parameters
+        ----------
+        da1, da2 : array_like
+            Excess quadratic [N s^2/m^2] and viscous [N s/m] coefficients of eq. (6-2).
+        """
+        a1 = np.asarray(da1, dtype=float)
+        a2 = np.asarray(da2, dtype=float)
+        n = self.friction_family[0]
+        return np.stack(
+            np.broadcast_arrays(n[0] + a1, n[1] + a2, np.full(np.broadcast(a1, a2).shape, n[2])),
+            axis=-1,
+        )
+
+    def equivalent_index(self, force: ArrayLike, velocity: float) -> NDArray[np.float64]:
+        """Position of a friction force at ``velocity`` along the named levels (0 normal, 1 minor, ...).
+
+        Piecewise linear in the levels' forces at that velocity, extrapolated beyond the
+        ends; NaN if those forces do not increase with the level.
+
+        Parameters
+        ----------
+        force : array_like
+            Friction force at ``velocity`` [N].
+        velocity : float
+            Piston speed [m/s].
+        """
+        f = np.asarray(force, dtype=float)
+        lv = np.array([float(self.friction_force(velocity, float(i))) for i in range(self.friction_family.shape[0])])
+        if not np.all(np.diff(lv) > 0):
+            return np.full(f.shape, np.nan)
+        seg = np.clip(np.searchsorted(lv, f) - 1, 0, lv.size - 2)
+        return seg + (f - lv[seg]) / (lv[seg + 1] - lv[seg])
+
     def friction_slope(self, velocity: ArrayLike, index: ArrayLike) -> NDArray[np.float64]:
         """d F / d index at ``velocity`` (constant on each segment of the family)."""
         v = np.abs(np.asarray(velocity, dtype=float))
@@ -337,7 +404,11 @@ def steady_velocity(
     qc = Lt * a3 / A + QL0 - q
     with np.errstate(invalid="ignore", divide="ignore"):
         disc = np.maximum(qb * qb - 4.0 * qa * qc, 0.0)
-        root = np.where(np.abs(qa) > 1e-300, (-qb + np.sqrt(disc)) / (2.0 * np.where(qa == 0, 1.0, qa)), -qc / qb)
+        root = np.where(
+            np.abs(qa) > 1e-300,
+            (-qb + np.sqrt(disc)) / (2.0 * np.where(qa == 0, 1.0, qa)),
+            -qc / qb,
+        )
         # numerically stable form for small qa: v = -2 qc / (qb + sqrt(disc))
         stable = -2.0 * qc / (qb + np.sqrt(disc))
         v = np.where(np.abs(qa * qc) < 1e-6 * qb * qb, stable, root)
@@ -352,12 +423,24 @@ class _FilterState:
     run: int = 0
 
 
+@dataclass(frozen=True)
+class _FrictionState:
+    """Excess coefficients (da1, da2) of eq. (6-2), their covariance entries and the change run."""
+
+    a1: float
+    a2: float
+    p11: float
+    p12: float
+    p22: float
+    run: int = 0
+
+
 @dataclass
 class _Carry:
     """Streaming state carried from one chunk to the next."""
 
     leak: _FilterState
-    fric: _FilterState
+    fric: _FrictionState
     tail_t: NDArray[np.float64]
     tail_omega: NDArray[np.float64]
     tail_x: NDArray[np.float64]
@@ -450,9 +533,22 @@ class SeverityResult:
         a0.grid(alpha=0.3)
         if len(axes) > 1:
             a1 = axes[1]
-            a1.plot(t, c["friction_force_n"], color="C2", lw=1.0, label="friction force at 20 mm/s")
+            a1.plot(
+                t,
+                c["friction_force_n"],
+                color="C2",
+                lw=1.0,
+                label="friction force at 20 mm/s",
+            )
             sd = c["friction_force_sd_n"]
-            a1.fill_between(t, c["friction_force_n"] - sd, c["friction_force_n"] + sd, color="C2", alpha=0.2, lw=0)
+            a1.fill_between(
+                t,
+                c["friction_force_n"] - sd,
+                c["friction_force_n"] + sd,
+                color="C2",
+                alpha=0.2,
+                lw=0,
+            )
             a1.set_ylabel("force [N]")
             a1.set_xlabel("time [s]")
             a1.legend(loc="upper left", fontsize=8)
@@ -493,7 +589,13 @@ class SeverityEstimator:
         s = self.settings
         self._carry = _Carry(
             leak=_FilterState(0.0, s.leakage_prior_sd**2),
-            fric=_FilterState(0.0, s.friction_prior_sd**2),
+            fric=_FrictionState(
+                0.0,
+                0.0,
+                s.friction_prior_sd**2,
+                0.0,
+                (s.friction_prior_sd * s.friction_prior_speed_m_s) ** 2,
+            ),
             tail_t=np.empty(0),
             tail_omega=np.empty(0),
             tail_x=np.empty(0),
@@ -532,6 +634,7 @@ class SeverityEstimator:
             "v": v,
             "dp": dp_mean,
             "settled": ((t0 - last_step[:-1]) >= s.settle_s) & ~step,
+            "fric_settled": ((t0 - last_step[:-1]) >= s.friction_settle_s) & ~step,
             "finite": finite,
         }
         if nb:
@@ -611,7 +714,12 @@ class SeverityEstimator:
             c.hold_g = float(g_out[-1])
             c.hold_s = float(s_out[-1])
         used = ends[-1] + 1 if nb else 0
-        c.tail_t, c.tail_omega, c.tail_x, c.tail_dp = tt[used:], om[used:], xx[used:], pp[used:]
+        c.tail_t, c.tail_omega, c.tail_x, c.tail_dp = (
+            tt[used:],
+            om[used:],
+            xx[used:],
+            pp[used:],
+        )
         c.tail_reopen = rr[used:]
         cols = {k: out[:, i] for i, k in enumerate(SEVERITY_COLUMNS)}
         return SeverityResult(
@@ -638,7 +746,16 @@ class SeverityEstimator:
         if which & REOPEN_LEAKAGE:
             c.leak = _FilterState(c.leak.mean, max(c.leak.var, s.leakage_prior_sd**2))
         if which & REOPEN_FRICTION:
-            c.fric = _FilterState(c.fric.mean, max(c.fric.var, s.friction_prior_sd**2))
+            f = c.fric
+            p0 = s.friction_prior_sd**2
+            c.fric = _FrictionState(
+                f.a1,
+                f.a2,
+                f.p11 + p0,
+                f.p12,
+                f.p22 + p0 * s.friction_prior_speed_m_s**2,
+                f.run,
+            )
 
     # ------------------------------------------------------------------ filters
     def _filter_blocks(self, st: Mapping[str, NDArray], out: NDArray, g_out: NDArray, s_out: NDArray) -> None:
@@ -669,12 +786,38 @@ class SeverityEstimator:
         with np.errstate(invalid="ignore"):
             acc = np.where(np.isfinite(v_prev), (v - v_prev) / (t_mid - t_prev), 0.0)
         force = A * dp - M * acc
-        fric_ok = ok & (np.abs(v) >= s.min_velocity_m_s) & (np.sign(force) == np.sign(v))
+        fric_ok = ok & st["fric_settled"] & (np.abs(v) >= s.min_velocity_m_s) & (np.sign(force) == np.sign(v))
         fric_r = s.friction_model_error_n**2 + (0.02 * np.abs(force)) ** 2
+        vabs = np.abs(v)
+        fric_y = np.abs(force) - md.normal_friction(vabs)
         q_leak = s.leakage_random_walk**2 * np.maximum(np.nan_to_num(block_dt), 0.0)
         q_fric = s.friction_random_walk**2 * np.maximum(np.nan_to_num(block_dt), 0.0)
-        init = np.array([c.leak.mean, c.leak.var, c.leak.run, c.fric.mean, c.fric.var, c.fric.run], dtype=float)
-        tuning = np.array([s.change_sigma, s.change_blocks, s.leakage_prior_sd**2, s.friction_prior_sd**2], dtype=float)
+        f0 = c.fric
+        init = np.array(
+            [
+                c.leak.mean,
+                c.leak.var,
+                c.leak.run,
+                f0.a1,
+                f0.a2,
+                f0.p11,
+                f0.p12,
+                f0.p22,
+                f0.run,
+            ],
+            dtype=float,
+        )
+        tuning = np.array(
+            [
+                s.change_sigma,
+                s.change_blocks,
+                s.leakage_prior_sd**2,
+                s.friction_prior_sd**2,
+                s.friction_speed_scale_m_s,
+                s.friction_prior_speed_m_s,
+            ],
+            dtype=float,
+        )
         reopen = st["reopen"] if "reopen" in st else np.zeros(nb)
         gs, gvs, ss, svs, final, used = _recursion(
             reopen,
@@ -683,27 +826,28 @@ class SeverityEstimator:
             leak_r,
             dp,
             fric_ok,
-            np.abs(v),
-            np.abs(force),
+            vabs,
+            fric_y,
             fric_r,
             q_leak,
             q_fric,
-            md.friction_family,
             init,
             tuning,
         )
-        gm, gv, grun, sm, sv, srun = final
+        gm, gv, grun = final[0], final[1], final[2]
         # per block: has the filter been updated at least once by then?
         leak_seen = (c.n_used_leak + np.cumsum(ok)) > 0
         fric_seen = (c.n_used_fric + np.cumsum(fric_ok)) > 0
         c.n_used_leak += int(used[0])
         c.n_used_fric += int(used[1])
         c.leak = _FilterState(float(gm), float(gv), int(grun))
-        c.fric = _FilterState(float(sm), float(sv), int(srun))
+        c.fric = _FrictionState(
+            float(final[3]), float(final[4]), float(final[5]), float(final[6]), float(final[7]), int(final[8])
+        )
         c.prev_v = float(v[-1]) if np.isfinite(v[-1]) else c.prev_v
         c.prev_t = float(t_mid[-1])
         # engineering outputs, vectorised over blocks
-        fric_coef = md.friction_coefficients(ss)
+        fric_coef = md.excess_coefficients(ss[:, 0], ss[:, 1])
 
         def pct(speed: NDArray) -> tuple[NDArray, NDArray]:
             vn = steady_velocity(speed, Ltn, QL0n, fric_coef, Dp, A)
@@ -719,10 +863,12 @@ class SeverityEstimator:
         p_cur, sd_cur = pct(omega)
         p_cur = np.where(np.abs(omega) >= s.min_speed_rad_s, p_cur, np.nan)
         p_ref, sd_ref = pct(np.full(nb, s.reference_speed_rad_s))
-        f_ref = md.friction_force(s.friction_reference_velocity_m_s, ss)
-        f_sd = np.abs(md.friction_slope(s.friction_reference_velocity_m_s, ss)) * np.sqrt(svs)
+        vr = s.friction_reference_velocity_m_s
+        f_ref = md.normal_friction(vr) + ss[:, 0] * vr * vr + ss[:, 1] * vr
+        f_sd = np.sqrt(np.maximum(vr**4 * svs[:, 0] + 2.0 * vr**3 * svs[:, 1] + vr**2 * svs[:, 2], 0.0))
         stalled = np.abs(v) < s.min_velocity_m_s
-        f_ref = np.where(fric_seen, f_ref, np.nan)
+        f_ref_all = np.where(fric_seen, f_ref, np.nan)
+        f_ref = f_ref_all
         f_ref = np.where(stalled, np.nan, f_ref)
         f_sd = np.where(np.isfinite(f_ref), f_sd, np.nan)
         p_cur = np.where(leak_seen, p_cur, np.nan)
@@ -737,7 +883,7 @@ class SeverityEstimator:
         )
         out[:] = np.column_stack(cols)
         g_out[:] = gs
-        s_out[:] = ss
+        s_out[:] = md.equivalent_index(f_ref_all, vr)
 
 
 def _block_stats_py(
@@ -797,28 +943,38 @@ def _recursion_py(
     dp: NDArray,
     fric_ok: NDArray,
     vabs: NDArray,
-    fabs: NDArray,
+    fric_y: NDArray,
     fric_r: NDArray,
     q_leak: NDArray,
     q_fric: NDArray,
-    fam: NDArray,
     init: NDArray,
     tuning: NDArray,
 ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
-    """The two scalar random-walk Kalman filters over the blocks (Joseph-form variance update).
+    """The random-walk Kalman filters over the blocks (Joseph-form covariance updates).
 
+    Leakage: the scalar excess conductance g.  Friction: the two excess coefficients
+    (da1, da2) of eq. (6-2) with the measurement ``fric_y = |F| - F_normal(|v|) =
+    da1 v^2 + da2 |v|``; their random walk is ``q_fric`` for da1 and ``q_fric vs^2`` for
+    da2 (``vs`` = ``tuning[4]``, the speed scale), their prior ``diag(p, p vs^2)``.
     Plain scalar arithmetic so that numba compiles this very function for the fast path.
-    ``reopen[k]`` (bit mask 1 leakage, 2 friction) re-opens a filter's variance to its prior
-    before block k.
+    ``reopen[k]`` (bit mask 1 leakage, 2 friction) re-opens a filter's variance before
+    block k (leakage: to at least its prior; friction: the prior is added).
     """
     nb = ok.shape[0]
     gs = np.empty(nb)
     gvs = np.empty(nb)
-    ss = np.empty(nb)
-    svs = np.empty(nb)
-    gm, gv, grun, sm, sv, srun = init[0], init[1], init[2], init[3], init[4], init[5]
-    change2, change_blocks, g_prior, s_prior = tuning[0] ** 2, tuning[1], tuning[2], tuning[3]
-    n_levels = fam.shape[0]
+    ss = np.empty((nb, 2))
+    svs = np.empty((nb, 3))
+    gm, gv, grun = init[0], init[1], init[2]
+    a1, a2, p11, p12, p22, srun = init[3], init[4], init[5], init[6], init[7], init[8]
+    change2, change_blocks, g_prior, s_prior, vs2 = (
+        tuning[0] ** 2,
+        tuning[1],
+        tuning[2],
+        tuning[3],
+        tuning[4] ** 2,
+    )
+    vp2 = tuning[5] ** 2
     used_l = 0
     used_f = 0
     for k in range(nb):
@@ -827,10 +983,12 @@ def _recursion_py(
             gv = max(gv, g_prior)
             grun = 0.0
         if flag & 2:
-            sv = max(sv, s_prior)
+            p11 += s_prior
+            p22 += s_prior * vp2
             srun = 0.0
         gv += q_leak[k]
-        sv += q_fric[k]
+        p11 += q_fric[k]
+        p22 += q_fric[k] * vs2
         if ok[k]:
             h = dp[k]
             innov = leak_y[k] - h * gm
@@ -848,36 +1006,54 @@ def _recursion_py(
             gv = (1.0 - K * h) ** 2 * gv + K * K * leak_r[k]
             used_l += 1
         if fric_ok[k]:
-            seg = int(np.floor(sm))
-            seg = min(max(seg, 0), n_levels - 2)
-            w = sm - seg
             va = vabs[k]
-            lo0, lo1, lo2 = fam[seg, 0], fam[seg, 1], fam[seg, 2]
-            hi0, hi1, hi2 = fam[seg + 1, 0], fam[seg + 1, 1], fam[seg + 1, 2]
-            f_lo = lo1 * va + lo0 * va * va + lo2
-            f_hi = hi1 * va + hi0 * va * va + hi2
-            h = f_hi - f_lo
-            pred = f_lo + w * h
-            innov = fabs[k] - pred
-            S = h * h * sv + fric_r[k]
+            r = fric_r[k]
+            h1 = va * va
+            h2 = va
+            innov = fric_y[k] - (h1 * a1 + h2 * a2)
+            ph1 = p11 * h1 + p12 * h2
+            ph2 = p12 * h1 + p22 * h2
+            S = h1 * ph1 + h2 * ph2 + r
             if innov * innov > change2 * S:
                 srun += 1.0
                 if srun >= change_blocks:
-                    sv = max(sv, s_prior)
+                    p11 += s_prior
+                    p22 += s_prior * vp2
                     srun = 0.0
-                    S = h * h * sv + fric_r[k]
+                    ph1 = p11 * h1 + p12 * h2
+                    ph2 = p12 * h1 + p22 * h2
+                    S = h1 * ph1 + h2 * ph2 + r
             else:
                 srun = 0.0
-            K = sv * h / S
-            sm += K * innov
-            sm = min(max(sm, -1.0), n_levels + 1.0)
-            sv = (1.0 - K * h) ** 2 * sv + K * K * fric_r[k]
+            k1 = ph1 / S
+            k2 = ph2 / S
+            a1 += k1 * innov
+            a2 += k2 * innov
+            # Joseph form: P <- (I - K h') P (I - K h')' + r K K'
+            i11 = 1.0 - k1 * h1
+            i12 = -k1 * h2
+            i21 = -k2 * h1
+            i22 = 1.0 - k2 * h2
+            m11 = i11 * p11 + i12 * p12
+            m12 = i11 * p12 + i12 * p22
+            m21 = i21 * p11 + i22 * p12
+            m22 = i21 * p12 + i22 * p22
+            n11 = m11 * i11 + m12 * i12 + r * k1 * k1
+            n12 = m11 * i21 + m12 * i22 + r * k1 * k2
+            n21 = m21 * i11 + m22 * i12 + r * k2 * k1
+            n22 = m21 * i21 + m22 * i22 + r * k2 * k2
+            p11 = n11
+            p12 = 0.5 * (n12 + n21)
+            p22 = n22
             used_f += 1
         gs[k] = gm
         gvs[k] = gv
-        ss[k] = sm
-        svs[k] = sv
-    final = np.array([gm, gv, grun, sm, sv, srun])
+        ss[k, 0] = a1
+        ss[k, 1] = a2
+        svs[k, 0] = p11
+        svs[k, 1] = p12
+        svs[k, 2] = p22
+    final = np.array([gm, gv, grun, a1, a2, p11, p12, p22, srun])
     used = np.array([used_l, used_f])
     return gs, gvs, ss, svs, final, used
 
@@ -972,7 +1148,13 @@ def estimate_severity(
     parts = [est.update(*(a[i : i + step] for a in arr)) for i in range(0, max(n, 1), step)] if n else []
     if not parts:
         empty = np.empty(0)
-        return SeverityResult(empty, {k: empty for k in SEVERITY_COLUMNS}, empty, empty, {"leakage": 0, "friction": 0})
+        return SeverityResult(
+            empty,
+            {k: empty for k in SEVERITY_COLUMNS},
+            empty,
+            empty,
+            {"leakage": 0, "friction": 0},
+        )
     if len(parts) == 1:
         return parts[0]
     cols = {k: np.concatenate([p.columns[k] for p in parts]) for k in SEVERITY_COLUMNS}
