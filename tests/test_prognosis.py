@@ -219,17 +219,3 @@ def test_orifice_coordinate_predicts_a_closing_throttle():
     true_remaining = t_cross - ori.t
     assert ori.predict().remaining_s == pytest.approx(true_remaining, rel=0.03)
     assert ident.predict().remaining_s > 1.3 * true_remaining
-
-
-def test_evidence_restarts_at_detection():
-    """The models' log evidence is zero at the first point above the detection level."""
-    s = PrognosisSettings(threshold=50.0, detection_level=10.0)
-    tr = DegradationTracker(s)
-    for k in range(40):
-        tr.update(float(k), 0.1 * k, 0.5)
-    assert not tr.detected and np.any(tr.log_evidence != 0.0)
-    k = 40
-    while not tr.detected:
-        tr.update(float(k), 0.1 * k + 0.02 * (k - 40) ** 2, 0.5)
-        k += 1
-    np.testing.assert_array_equal(tr.log_evidence, 0.0)

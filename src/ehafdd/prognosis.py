@@ -119,11 +119,6 @@ class PrognosisSettings:
     baseline : float
         ``b`` of the orifice coordinate: the severity of the unfaulted actuator (below the
         threshold).
-    evidence_from_detection : bool
-        Start the models' log evidence afresh when the level first exceeds
-        ``detection_level``: they then compete on the growth they are meant to describe,
-        not on the flat history before it (which every model fits, the exponential one
-        only through its floor).
     """
 
     threshold: float = 50.0
@@ -142,7 +137,6 @@ class PrognosisSettings:
     seed: int = 0
     transform: str = "identity"
     baseline: float = 0.0
-    evidence_from_detection: bool = True
 
     def __post_init__(self) -> None:
         models = tuple(self.models) if not isinstance(self.models, str) else (self.models,)
@@ -451,10 +445,7 @@ class DegradationTracker:
             self.log_evidence = forget * self.log_evidence + lls
         self.t = float(t)
         self.n_updates += 1
-        if not self.detected and self.level > self.settings.detection_level:
-            self.detected = True
-            if self.settings.evidence_from_detection:
-                self.log_evidence = np.zeros(len(self.filters))
+        self.detected = self.detected or self.level > self.settings.detection_level
 
     def predict(self) -> Prognosis:
         """Predict the threshold crossing from the current state."""
