@@ -18,6 +18,12 @@ distance, with the drift evaluated ``horizon`` ahead for the quadratic model; th
 central ``confidence`` interval of the draws are reported.  A draw whose drift is not positive
 never crosses; when more than half the draws never cross, no crossing is predicted.
 
+The trend models run on the series normalised by the threshold, or, for a force made by a flow
+pushed through a throttling orifice (the friction fault of the thesis's rig), in the *orifice
+coordinate* :math:`z = 2 - \sqrt{(y^* - b)/(y - b)}`, an affine function of the orifice's open
+area (eq. 5-9: the pressure drop grows as the inverse square of the area), in which a valve that
+closes steadily gives a straight line instead of a blow-up.
+
 Scores (standard prognostics metrics, Saxena et al. 2008/2010):
 
 alpha-lambda

@@ -18,10 +18,14 @@ Leakage
     where :math:`\bar v_k` is the least-squares slope of the position over block k.
 Friction
     The force balance :math:`A\Delta P - M a = F_f(v)` (eq. 6-2) gives the friction force at
-    the block's speed.  The friction law is the family spanned by the parameter file's
-    named levels: the coefficients (a1, a2, a3) are interpolated piecewise linearly in a
-    severity index :math:`s` (0 normal, 1 minor, 2 major, extrapolated linearly beyond),
-    and :math:`s` is the state of a second random-walk filter.
+    the block's speed.  The friction law is the parameter file's normal level plus an excess
+    quadratic and viscous term, :math:`F_f(v) = F_{f,n}(v) + (\delta a_1 v^2 + \delta a_2 |v|)
+    \,\mathrm{sgn}(v)` (the form of eq. 6-2, its Coulomb term held at the normal level), and
+    :math:`(\delta a_1, \delta a_2)` is the state of a two-state random-walk Kalman filter with
+    the measurement :math:`|F| - F_{f,n}(|v|)`.  Over the spread of speeds of a duty cycle the
+    two terms separate; the force is reported at 20 mm/s.  Friction blocks start
+    ``friction_settle_s`` after a command step (a friction made by fluid pushed through a
+    throttle settles with the compressibility of its circuit).
 
 Only blocks the steady-state balances describe are used: pump speed above
 ``min_speed_rad_s``, no command step within ``settle_s``, no missing sample; friction needs
