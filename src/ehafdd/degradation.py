@@ -90,6 +90,10 @@ def default_prognosis_settings(
         Default: :data:`GROWTH_THRESHOLDS`.
     params : EHAParams, optional
         Parameter set of the friction baseline.
+
+    References
+    ----------
+    Thesis Section 4.3.2 (the friction circuit's throttling valve), eqs. (5-9), (6-2).
     """
     g = GROWTH_THRESHOLDS[fault]
     thr = float(g["threshold"] if threshold is None else threshold)

@@ -125,6 +125,10 @@ class PrognosisSettings:
     baseline : float
         ``b`` of the orifice coordinate: the severity of the unfaulted actuator (below the
         threshold).
+
+    References
+    ----------
+    Thesis eq. (5-9) (orifice flow, for the orifice coordinate).
     """
 
     threshold: float = 50.0

@@ -312,7 +312,17 @@ class SeverityModel:
         return c[..., 1] * v + (c[..., 0] * v * v + c[..., 2]) * np.sign(v)
 
     def normal_friction(self, velocity: ArrayLike) -> NDArray[np.float64]:
-        """Friction force of the normal level (the first of the family) at ``velocity`` [N] (eq. 6-2)."""
+        """Friction force of the normal level (the first of the family) at ``velocity`` [N] (eq. 6-2).
+
+        Parameters
+        ----------
+        velocity : array_like
+            Piston speed [m/s].
+
+        References
+        ----------
+        Thesis eq. (6-2), Table 6-3.
+        """
         return self.friction_force(velocity, 0.0)
 
     def excess_coefficients(self, da1: ArrayLike, da2: ArrayLike) -> NDArray[np.float64]:
@@ -322,6 +332,10 @@ class SeverityModel:
         ----------
         da1, da2 : array_like
             Excess quadratic [N s^2/m^2] and viscous [N s/m] coefficients of eq. (6-2).
+
+        References
+        ----------
+        Thesis eq. (6-2), Table 6-3.
         """
         a1 = np.asarray(da1, dtype=float)
         a2 = np.asarray(da2, dtype=float)
