@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 from ehafdd._atomic import AtomicWriter, atomic_open, atomic_write_text, check_output_path, remove_stale_temps
 from ehafdd._json import dumps, jsonable
-from ehafdd._progress import Stages, kernels_cold
+from ehafdd._progress import Stages
 from ehafdd.channels import PRESSURE_FULL_SCALE_PA, ChannelLimits, check_channels
 from ehafdd.cli import main
 from ehafdd.errors import DataError, OutputError, ScenarioError
@@ -307,7 +307,8 @@ def test_short_log_with_filtered_refused_with_the_minimum(tmp_path, capsys):
     rc, _, err = cli(["diagnose", p, "--strategy", "imm-ekf", "--filtered", "--out", tmp_path / "o.parquet"], capsys)
     assert rc == 2
     one_line(err, "too short", "50 samples", f"at least {need}")
-    rc, _, err = cli(["diagnose", p, "--strategy", "imm-ekf", "--out", tmp_path / "o.parquet"], capsys)
+    rc, _, err = cli(["diagnose", p, "--strategy", "imm-ekf", "--no-filtered", "--out", tmp_path / "o.parquet"],
+                     capsys)  # fmt: skip
     assert rc == 2 and "at least 200" in err
 
 
@@ -461,19 +462,6 @@ def test_stages_print_one_line_per_finished_stage_when_not_a_terminal():
     assert buf.getvalue() == ""  # a failed stage is not reported as done
 
 
-def test_kernels_cold_detects_a_missing_cache(tmp_path, monkeypatch):
-    pkg = tmp_path / "coldpkg"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("")
-    (pkg / "k.py").write_text("x = 1\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    assert kernels_cold("coldpkg.k")
-    cache = pkg / "__pycache__"
-    cache.mkdir()
-    (cache / "k.f-1.py311.nbi").write_bytes(b"")
-    assert not kernels_cold("coldpkg.k")
-
-
 def test_scenario_range_helpers_match_the_whole_run():
     from ehafdd.scenarios import load_scenario
 
@@ -510,7 +498,8 @@ def test_sigkill_mid_simulate_leaves_only_a_temporary_that_the_next_run_removes(
 
 
 def test_math_sanity_of_the_limits():
-    assert math.isclose(STROKE, 1.08e-3 / 1.52e-3, rel_tol=1e-3)
+    # half the calibrated rig's 1.35 m stroke plus the sensor's 1 % band, below V0 / A
+    assert math.isclose(STROKE, 0.5 * 1.35 * 1.01, rel_tol=1e-12) and STROKE < 1.08e-3 / 1.52e-3
     assert math.isclose(PRESSURE_FULL_SCALE_PA, 2500 * 6894.757293168, rel_tol=1e-12)
     with pytest.raises(ScenarioError):
         from ehafdd.scenarios import scenario_from_dict

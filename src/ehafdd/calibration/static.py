@@ -26,12 +26,16 @@ Thesis Tables 4-1, 4-2, 5-2, 5-3, 5-5, 5-6; eqs. 5-9, 5-10, 5-12.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import optimize
 
+from .._atomic import save_figure
+from ..errors import IdentifiabilityWarning
 from ..plant._kernel import friction_force, leak_flow
 from ..plant.rig import RigParams
 from ..plant.steady import rig_steady_state
@@ -225,14 +229,41 @@ def leakage_line_fit(rig: RigParams | None = None, leak_volts: float = 10.0, n: 
 def fit_pump_leakage(rig: RigParams) -> RigParams:
     """Pump cross-port leakage (xi, K_g) so that the normal-condition loss
     xi dP + K_g sqrt(dP) + C_ep dP matches the Table 5-2 normal line over the experiment's
-    dP range (linear least squares; the case drain C_ep is held)."""
+    dP range (linear least squares; the case drain C_ep is held).
+
+    Both conductances are losses and cannot be negative: when the unconstrained solution
+    has a negative one, the non-negative least-squares solution is used instead (the
+    constrained optimum, not a clamp of the unconstrained one) and an
+    :class:`~ehafdd.errors.IdentifiabilityWarning` names the values.
+
+    Parameters
+    ----------
+    rig : RigParams
+        The rig whose case drain and orifice transition are held.
+
+    References
+    ----------
+    Table 5-2 (normal leakage line Lt, QL0) and eq. (5-10).
+    """
     _, _, lt, q0 = TABLE_5_2[0]
     dp = np.linspace(*LEAKAGE_DP_RANGE_PA, 50)
     target = lt * dp + q0 - rig.case_drain * dp
     sq = dp / (dp * dp + rig.orifice_transition_pa**2) ** 0.25
     X = np.column_stack([dp, sq])
     (xi, kg), *_ = np.linalg.lstsq(X, target, rcond=None)
-    return rig.replace(pump_crossport_laminar=float(max(xi, 0.0)), pump_crossport_orifice=float(max(kg, 0.0)))
+    if xi < 0.0 or kg < 0.0:
+        # columns scaled to unit norm so that NNLS works on comparable magnitudes
+        scale = np.linalg.norm(X, axis=0)
+        sol, _ = optimize.nnls(X / scale, target)
+        warnings.warn(
+            f"pump cross-port leakage fit: the least-squares conductances (xi = {xi:.4g} m^3/(s Pa), "
+            f"K_g = {kg:.4g}) include a negative one; using the non-negative fit xi = {sol[0] / scale[0]:.4g}, "
+            f"K_g = {sol[1] / scale[1]:.4g} (check the case drain against Table 5-2)",
+            IdentifiabilityWarning,
+            stacklevel=2,
+        )
+        xi, kg = sol / scale
+    return rig.replace(pump_crossport_laminar=float(xi), pump_crossport_orifice=float(kg))
 
 
 def fit_leak_valve(rig: RigParams, verbose: bool = False) -> RigParams:
@@ -336,6 +367,37 @@ def _slope_penalty(r: RigParams, v_min: float = STABLE_ABOVE_M_S) -> float:
     return float(max(0.0, -slope.min()) / 100.0)
 
 
+def _joint_rig(rig: RigParams, z: NDArray[np.float64]) -> RigParams:
+    """``rig`` with the 12 jointly fitted valve and seal constants of the vector ``z``
+    (logarithms for the positive scale constants; the Stribeck peak as ``z[10]`` above
+    Coulomb), the parametrisation of :func:`fit_joint` and :func:`fit_relative`."""
+    return rig.replace(
+        leak_valve_gain=float(math.exp(z[0])),
+        leak_valve_crack_volts=float(z[1]),
+        leak_valve_width_volts=float(math.exp(z[2])),
+        leak_valve_exponent=float(z[3]),
+        friction_valve_area=float(math.exp(z[4])),
+        friction_valve_close_volts=float(z[5]),
+        friction_valve_exponent=float(z[6]),
+        friction_valve_laminar=float(math.exp(z[7])),
+        seal_viscous=float(z[8]),
+        seal_coulomb=float(z[9]),
+        seal_static=float(z[9] + z[10]),
+        stribeck_velocity=float(math.exp(z[11])),
+    )
+
+
+def _joint_start(rig: RigParams, min_peak_n: float) -> NDArray[np.float64]:
+    """The vector of :func:`_joint_rig` that reproduces ``rig`` (the fit's start), with a
+    Stribeck peak of at least ``min_peak_n`` above Coulomb."""
+    return np.array(
+        [math.log(rig.leak_valve_gain), rig.leak_valve_crack_volts, math.log(rig.leak_valve_width_volts),
+         rig.leak_valve_exponent, math.log(rig.friction_valve_area), rig.friction_valve_close_volts,
+         rig.friction_valve_exponent, math.log(max(rig.friction_valve_laminar, 1e-14)), rig.seal_viscous,
+         rig.seal_coulomb, max(rig.seal_static - rig.seal_coulomb, min_peak_n), math.log(rig.stribeck_velocity)]
+    )  # fmt: skip
+
+
 def fit_joint(rig: RigParams, verbose: bool = False, stribeck: bool = False) -> RigParams:
     """Leakage valve, friction valve and seal friction fitted together: Table 4-1 velocity
     errors (weight 1 per 0.5 mm/s), Table 5-3 and Table 4-2 (<= 2.3 V) relative dP errors
@@ -351,20 +413,7 @@ def fit_joint(rig: RigParams, verbose: bool = False, stribeck: bool = False) -> 
     t42 = [(v, dp) for v, dp in TABLE_4_2 if v <= TABLE_4_2_FITTED_MAX_VOLTS]
 
     def make(z: NDArray[np.float64]) -> RigParams:
-        return rig.replace(
-            leak_valve_gain=float(math.exp(z[0])),
-            leak_valve_crack_volts=float(z[1]),
-            leak_valve_width_volts=float(math.exp(z[2])),
-            leak_valve_exponent=float(z[3]),
-            friction_valve_area=float(math.exp(z[4])),
-            friction_valve_close_volts=float(z[5]),
-            friction_valve_exponent=float(z[6]),
-            friction_valve_laminar=float(math.exp(z[7])),
-            seal_viscous=float(z[8]),
-            seal_coulomb=float(z[9]),
-            seal_static=float(z[9] + z[10]),
-            stribeck_velocity=float(math.exp(z[11])),
-        )
+        return _joint_rig(rig, z)
 
     def res(z: NDArray[np.float64]) -> NDArray[np.float64]:
         r = make(z)
@@ -383,12 +432,7 @@ def fit_joint(rig: RigParams, verbose: bool = False, stribeck: bool = False) -> 
         out.append(_slope_penalty(r))
         return np.array(out)
 
-    z0 = np.array(
-        [math.log(rig.leak_valve_gain), rig.leak_valve_crack_volts, math.log(rig.leak_valve_width_volts),
-         rig.leak_valve_exponent, math.log(rig.friction_valve_area), rig.friction_valve_close_volts,
-         rig.friction_valve_exponent, math.log(max(rig.friction_valve_laminar, 1e-14)), rig.seal_viscous,
-         rig.seal_coulomb, max(rig.seal_static - rig.seal_coulomb, 1.0), math.log(rig.stribeck_velocity)]
-    )  # fmt: skip
+    z0 = _joint_start(rig, min_peak_n=1.0)
     lo = [-30, 1.8, math.log(0.01), 0.5, math.log(1e-7), 2.5, 1.0, math.log(1e-16), 0.0, 200.0, 0.0, math.log(2e-4)]
     hi = [0, 4.0, math.log(1.0), 8.0, math.log(1e-4), 4.0, 6.0, math.log(1e-9), 1e4, 600.0, 300.0, math.log(2e-2)]
     if not stribeck:
@@ -468,27 +512,9 @@ def fit_relative(
         raise ValueError(f"major_friction must be one of {MAJOR_FRICTION_CHOICES}, got {major_friction!r}")
 
     def make(z: NDArray[np.float64]) -> RigParams:
-        return rig.replace(
-            leak_valve_gain=float(math.exp(z[0])),
-            leak_valve_crack_volts=float(z[1]),
-            leak_valve_width_volts=float(math.exp(z[2])),
-            leak_valve_exponent=float(z[3]),
-            friction_valve_area=float(math.exp(z[4])),
-            friction_valve_close_volts=float(z[5]),
-            friction_valve_exponent=float(z[6]),
-            friction_valve_laminar=float(math.exp(z[7])),
-            seal_viscous=float(z[8]),
-            seal_coulomb=float(z[9]),
-            seal_static=float(z[9] + z[10]),
-            stribeck_velocity=float(math.exp(z[11])),
-        )
+        return _joint_rig(rig, z)
 
-    z0 = np.array(
-        [math.log(rig.leak_valve_gain), rig.leak_valve_crack_volts, math.log(rig.leak_valve_width_volts),
-         rig.leak_valve_exponent, math.log(rig.friction_valve_area), rig.friction_valve_close_volts,
-         rig.friction_valve_exponent, math.log(max(rig.friction_valve_laminar, 1e-14)), rig.seal_viscous,
-         rig.seal_coulomb, max(rig.seal_static - rig.seal_coulomb, 50.0), math.log(rig.stribeck_velocity)]
-    )  # fmt: skip
+    z0 = _joint_start(rig, min_peak_n=50.0)
     lo = [-30, 1.8, math.log(0.01), 0.5, math.log(1e-7), 2.4, 1.0, math.log(1e-16), 0.0, 200.0, 0.0, math.log(2e-4)]
     hi = [0, 4.0, math.log(1.0), 8.0, math.log(1e-4), 4.0, 8.0, math.log(1e-9), 1e4, 600.0, 1500.0,
           math.log(stribeck_velocity_max)]  # fmt: skip
@@ -626,7 +652,7 @@ def figures(folder: str, rig: RigParams | None = None) -> list[str]:
 
     def save(fig: Any, name: str) -> None:
         path = os.path.join(folder, name)
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
         plt.close(fig)
         paths.append(path)
 
