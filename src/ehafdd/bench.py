@@ -30,10 +30,14 @@ Definitions
   loads its on-disk cache, ``cache=True``) minus a steady call of the same length.
 * ``pipeline_us_per_step``: the same data as a run table (``t, omega_cmd, position_m,
   delta_p_pa, condition``) through ``ehafdd monitor``'s default pipeline without the file
-  I/O: :class:`ehafdd.monitor.ConditionMonitor` with the command's defaults (chunks of
-  10 000 rows, every 100th row kept), i.e. chunk validation, causal measurements, the
-  bank, smoothing, the decision rule, lost-likelihood location, change events and the
-  decimated diagnosis table, with every feature that is on by default.
+  I/O: the product configuration (:data:`ehafdd.defaults.PRODUCT` with the row's
+  strategy, :func:`ehafdd.monitor.prepare_monitor`; chunks of 10 000 rows, every 100th
+  row kept), i.e. chunk validation, filtered causal measurements, the product's bank,
+  smoothing, the decision rule with its confirmation, the level decisions,
+  lost-likelihood location, change events and the decimated diagnosis table, with
+  every feature that is on by default.  The kernel row is the interacting bank on
+  unfiltered measurements (the thesis's IMM), so the ratio also holds the difference
+  between the two banks.
   ``pipeline_over_kernel`` = pipeline / kernel time; the rule: **a feature may be on by
   default only while this ratio stays within** :data:`PIPELINE_BUDGET` **(1.2, i.e. 20 %)**.
 * ``severity_us_per_step`` (the *severity row*): the streaming severity estimator and
@@ -67,6 +71,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from ._atomic import AtomicWriter
 from .errors import EhafddError, ParameterError
 from .schema import BENCH_SCHEMA
 from .strategies import get_strategy, strategy_names
@@ -235,11 +240,14 @@ def time_pipeline(
     strategy: str, run: pd.DataFrame, params: Any = None, chunk_rows: int = PIPELINE_CHUNK,
     decimate: int = PIPELINE_DECIMATE,
 ) -> Timing:  # fmt: skip
-    """One run of the default diagnosis pipeline (:class:`ehafdd.monitor.ConditionMonitor`) over ``run``.
+    """One run of the default diagnosis pipeline (the product configuration, :func:`ehafdd.monitor.prepare_monitor`).
 
-    The run is cut into ``chunk_rows``-row chunks beforehand (not timed); the monitor's
-    construction is not timed either.  The returned ``mu`` is the decision column of the
-    kept rows (float).
+    :data:`ehafdd.defaults.PRODUCT` with ``strategy``: its bank (independent or
+    interacting), filtered causal measurements, R by eq. (6-8) on the first second of
+    the run, the decision rule with its confirmation and the level decisions.  The run is
+    cut into ``chunk_rows``-row chunks beforehand (not timed); the monitor's
+    construction and the one-off R estimate are not timed either.  The returned ``mu``
+    is the decision column of the kept rows (float).
 
     Parameters
     ----------
@@ -251,11 +259,18 @@ def time_pipeline(
         Rows per chunk (the ``ehafdd monitor`` default).
     decimate : int
         Keep every ``decimate``-th row (the ``ehafdd monitor`` default).
+
+    References
+    ----------
+    Thesis eq. (6-8) (R of the product configuration), Section 6.1.1 (the smoothing).
     """
-    from .monitor import ConditionMonitor
+    from .defaults import PRODUCT
+    from .monitor import prepare_monitor
 
     chunks = [run.iloc[a : a + chunk_rows] for a in range(0, len(run), chunk_rows)]
-    mon = ConditionMonitor(strategy, params=params, decimate=decimate)
+    cfg = PRODUCT.replace(strategy=strategy)
+    # set-up, not timed: the product bank and R by eq. 6-8 on the first r_window_s of the run (estimated once)
+    mon, _, _ = prepare_monitor(cfg, iter(chunks), params=params, decimate=decimate)
 
     def go() -> NDArray:
         frames = [mon.process(c)[1] for c in chunks]
@@ -312,10 +327,12 @@ def time_pipeline_severity(
     decimate : int
         Keep every ``decimate``-th row (the ``ehafdd monitor`` default).
     """
-    from .monitor import ConditionMonitor
+    from .defaults import PRODUCT
+    from .monitor import prepare_monitor
 
     chunks = [run.iloc[a : a + chunk_rows] for a in range(0, len(run), chunk_rows)]
-    mon = ConditionMonitor(strategy, params=params, decimate=decimate, severity=True)
+    cfg = PRODUCT.replace(strategy=strategy)
+    mon, _, _ = prepare_monitor(cfg, iter(chunks), params=params, decimate=decimate, severity=True)
 
     def go() -> NDArray:
         frames = [mon.process(c)[1] for c in chunks]
@@ -469,7 +486,7 @@ class StrategyTiming:
     reference_steps, fast_steps : int
         Samples timed.
     max_abs_diff_vs_reference : float
-        max |mu_fast - mu_reference| over the reference slice (the two must agree).
+        max ``|mu_fast - mu_reference|`` over the reference slice (the two must agree).
     fast_cpu_us_per_step, reference_cpu_us_per_step : float
         The same timings in CPU time of this process (:func:`time.process_time`).
     pipeline_us_per_step : float
@@ -528,7 +545,7 @@ class BenchResult:
     speedup_vs_filterpy : float or None
         ``filterpy_us_per_step / strategies['imm-ekf'].fast_us_per_step``.
     filterpy_max_abs_diff : float or None
-        max |mu_filterpy - mu_fast| (IMM-EKF) over the filterpy slice (stock filterpy
+        max ``|mu_filterpy - mu_fast|`` (IMM-EKF) over the filterpy slice (stock filterpy
         likelihood, see :class:`FilterpyIMM`).
     filterpy_exact_max_abs_diff : float or None
         The same with the exact Gaussian likelihood (``FilterpyIMM(exact_likelihood=True)``)
@@ -740,21 +757,23 @@ def run_benchmark(
 
     # first calls: numba compiles or loads its cache; then steady rounds, every implementation once per
     # round, so that a change in the machine's load affects all of them alike (ratios stay meaningful)
+    say(f"first calls of {len(fast_names)} fast paths (numba compiles or loads its cache)")
     for st in fast_names:
         first[st] = time_fast(specs.get(st, specs_fp), om, zs[st])
         if st in specs:
-            time_pipeline(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], p)  # compile / load the caches
+            time_pipeline(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], params)  # compile / load the caches
             if severity:
-                time_pipeline_severity(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], p)
+                time_pipeline_severity(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], params)
     for rnd in range(int(repeats)):
         say(f"round {rnd + 1}/{repeats}: fast path and pipeline {T} steps x {len(fast_names)}"
-            + (f", reference {nref} steps, filterpy {nfp} steps" if rnd < slow_repeats else ""))  # fmt: skip
+            + (f", reference {nref} steps" + (f", filterpy {nfp} steps" if use_fp else "")
+               if rnd < slow_repeats else ""))  # fmt: skip
         for st in fast_names:
             keep("fast:" + st, time_fast(specs.get(st, specs_fp), om, zs[st]), T)
             if st in specs:
-                keep("pipe:" + st, time_pipeline(st, run, p), T)
+                keep("pipe:" + st, time_pipeline(st, run, params), T)
                 if severity:
-                    keep("pipesev:" + st, time_pipeline_severity(st, run, p), T)
+                    keep("pipesev:" + st, time_pipeline_severity(st, run, params), T)
             if rnd < slow_repeats and st in specs:
                 keep("ref:" + st, time_reference(specs[st], om[:nref], zs[st][:nref]), nref)
         if severity:
@@ -974,32 +993,54 @@ def tiled_run_chunks(
 def write_tiled_parquet(
     path: str | os.PathLike[str], chunks: Iterator[pd.DataFrame], row_group_rows: int = 1_000_000
 ) -> int:
-    """Write generated chunks to one Parquet file, ``row_group_rows`` rows per row group; returns rows."""
+    """Write generated chunks to one Parquet file, ``row_group_rows`` rows per row group; returns rows.
+
+    The file is written atomically (:class:`ehafdd._atomic.AtomicWriter`): an exception or a
+    kill mid-way leaves no partial file at ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        Output Parquet file; its folder must exist.
+    chunks : iterator of DataFrame
+        The row blocks, all with the same columns.
+    row_group_rows : int
+        Rows per Parquet row group.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    out = AtomicWriter(path)
     writer = None
     rows = 0
     buf: list[pd.DataFrame] = []
     nbuf = 0
+
+    def flush() -> None:
+        nonlocal writer, rows
+        tab = pa.Table.from_pandas(pd.concat(buf, ignore_index=True), preserve_index=False)
+        writer = writer or pq.ParquetWriter(out.file, tab.schema)
+        writer.write_table(tab, row_group_size=row_group_rows)
+        rows += tab.num_rows
+
     try:
         for ch in chunks:
             buf.append(ch)
             nbuf += len(ch)
             if nbuf >= row_group_rows:
-                tab = pa.Table.from_pandas(pd.concat(buf, ignore_index=True), preserve_index=False)
-                writer = writer or pq.ParquetWriter(str(path), tab.schema)
-                writer.write_table(tab, row_group_size=row_group_rows)
-                rows += tab.num_rows
+                flush()
                 buf, nbuf = [], 0
         if buf:
-            tab = pa.Table.from_pandas(pd.concat(buf, ignore_index=True), preserve_index=False)
-            writer = writer or pq.ParquetWriter(str(path), tab.schema)
-            writer.write_table(tab, row_group_size=row_group_rows)
-            rows += tab.num_rows
+            flush()
+        if writer is not None:  # no chunks: no file, as no writer was opened
+            writer.close()
+            writer = None
+            out.commit()
     finally:
         if writer is not None:
             writer.close()
+        if not out.done:
+            out.abort()
     return rows
 
 
