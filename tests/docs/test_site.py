@@ -166,7 +166,13 @@ def test_search_finds_a_term(page, server):
     page.fill("input[name=q]", "hysteresis")
     page.keyboard.press("Enter")
     page.wait_for_selector("ul.search li", timeout=30000)
-    results = page.locator("ul.search li a")
+    # results arrive one by one; the summary line appears when the search has finished
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('.search-summary, #search-progress')]"
+        ".some(e => /found/i.test(e.textContent))",
+        timeout=60000,
+    )
+    results = page.locator("ul.search li > a")
     assert results.count() >= 2
     hits = [urlparse(urljoin(server, results.nth(i).get_attribute("href"))).path for i in range(results.count())]
     assert any("outputs" in h or "guide/" in h for h in hits), hits
