@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
+from ._atomic import save_figure
 from .decision import Decider, bank_separability_table, condition_levels, confirm_samples, decide_samples
 from .defaults import PRODUCT, DecisionRule, DiagnosisConfig, bank_parameters, resolve_noise
 from .errors import DataError, EhafddWarning, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
@@ -1556,7 +1557,7 @@ class DiagnosisResult:
             ax.set_title(title, fontsize=9)
             ax.legend(fontsize=6, ncol=3)
             if path is not None:
-                ax.figure.savefig(path, dpi=110)
+                save_figure(ax.figure, path, dpi=110)
             return ax
         if ax is None:
             fig, grid = plt.subplots(n, 1, figsize=(9, 1.2 * n + 1), sharex=True, squeeze=False)
@@ -1578,7 +1579,7 @@ class DiagnosisResult:
         if ax is None:
             fig.tight_layout()
         if path is not None:
-            fig.savefig(path, dpi=110)
+            save_figure(fig, path, dpi=110)
         return axes
 
 
