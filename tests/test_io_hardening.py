@@ -153,13 +153,13 @@ _RSS_SCRIPT = textwrap.dedent(
     from ehafdd.io import read_log
     out = {}
     for p in sys.argv[1:]:
-        t0 = time.perf_counter()
+        t0 = time.process_time()  # CPU time: the bound is on the work done, not on the machine's load
         try:
             read_log(p)
             msg = "read"
         except DataError as exc:
             msg = str(exc)
-        out[p] = [msg, time.perf_counter() - t0]
+        out[p] = [msg, time.process_time() - t0]
     # VmHWM: the high-water mark of this process image (ru_maxrss would carry the parent's over exec)
     hwm = [ln for ln in open("/proc/self/status") if ln.startswith("VmHWM")]
     out["maxrss_mb"] = int(hwm[0].split()[1]) / 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -191,7 +191,7 @@ def test_hostile_files_refused_quickly_in_small_memory(tmp_path):
         msg, secs = res[f]
         one_line(msg, f)
         assert ("NUL byte" in msg) or ("longer than" in msg), msg
-        assert secs < 5.0, (f, secs)
+        assert secs < 5.0, (f, secs)  # CPU seconds; reading the whole 2 GB file would take far longer
     assert res["maxrss_mb"] < 400, res
 
 

@@ -200,3 +200,22 @@ def test_missing_all_nan_channel_rejected(rng):
     run.loc[3, "position_m"] = np.inf
     with pytest.raises(DataError, match="NaN or inf"):
         measurements_from_run(run, missing="predict")
+
+
+def test_check_run_uses_the_stroke_of_the_given_actuator():
+    """The position limit follows the actuator passed in (its ``[rig] stroke``), not the thesis rig's."""
+    import dataclasses
+
+    import pandas as pd
+    import pytest
+
+    from ehafdd.errors import DataError
+    from ehafdd.measurements import check_run
+    from ehafdd.params import default_params
+
+    t = np.arange(20) * 1e-4
+    run = pd.DataFrame({"t": t, "omega_cmd": np.zeros(20), "position_m": np.full(20, 0.6), "delta_p_pa": np.zeros(20)})
+    check_run(run, 1e-4)  # thesis actuator: +-0.68 m
+    short = dataclasses.replace(default_params(), rig={"stroke": 1.0})  # +-0.505 m
+    with pytest.raises(DataError, match="stroke"):
+        check_run(run, 1e-4, params=short)

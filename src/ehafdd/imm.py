@@ -1073,7 +1073,8 @@ class IMMRunner:
         if len(chunk) == 0:
             raise DataError("empty chunk")
         labels = _labels(chunk, self.spec.mode_numbers)
-        t, om, x, dp = _run_columns(chunk, self.spec.params.actuator.sample_time, self.missing, self.n_samples)
+        t, om, x, dp = _run_columns(chunk, self.spec.params.actuator.sample_time, self.missing, self.n_samples,
+                                     self.spec.params)  # fmt: skip
         meas = self._causal.process(om, x, dp, t=t)
         return self._result(meas, labels, True)
 
@@ -1109,12 +1110,14 @@ class IMMRunner:
         )
 
 
-def _run_columns(run: pd.DataFrame, sample_time: float, missing: str, offset: int = 0) -> tuple[NDArray, ...]:
+def _run_columns(
+    run: pd.DataFrame, sample_time: float, missing: str, offset: int = 0, params: Any = None
+) -> tuple[NDArray, ...]:
     """(t, omega, position, dP) of a run or chunk, validated (:func:`ehafdd.measurements.check_run` from 3 rows)."""
     from .measurements import REQUIRED_COLUMNS, check_run
 
     if len(run) >= 3:
-        return check_run(run, sample_time, missing)
+        return check_run(run, sample_time, missing, params)
     absent = [c for c in REQUIRED_COLUMNS if c not in run.columns]
     if absent:
         raise DataError(f"chunk is missing column(s) {', '.join(absent)} (need {', '.join(REQUIRED_COLUMNS)})")
@@ -1674,7 +1677,7 @@ def diagnose(
     if causal:
         from .measurements import check_run
 
-        t, om, x, dp = check_run(run_df, p.actuator.sample_time, missing)
+        t, om, x, dp = check_run(run_df, p.actuator.sample_time, missing, p)
         meas = runner._causal.process(om, x, dp, t=t)
     else:
         meas = measurements_from_run(

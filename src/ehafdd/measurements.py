@@ -60,6 +60,7 @@ does not.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -237,8 +238,22 @@ class Measurements:
         )
 
 
-def check_run(run: pd.DataFrame, sample_time: float | None = None, missing: str = "error") -> tuple[NDArray, ...]:
+def check_run(
+    run: pd.DataFrame, sample_time: float | None = None, missing: str = "error", params: Any = None
+) -> tuple[NDArray, ...]:
     """Validate a run table and return (t, omega, position, dP) as float arrays.
+
+    Parameters
+    ----------
+    run : pandas.DataFrame
+        Columns :data:`REQUIRED_COLUMNS`.
+    sample_time : float, optional
+        Expected sample period [s]; refused if the run's differs by more than the tolerance.
+    missing : {'error', 'predict'}
+        How NaN measurements are treated (below).
+    params : EHAParams, optional
+        Sets the channel limits of that actuator (its stroke, :func:`ehafdd.channels.stroke_limit`);
+        without it, the thesis actuator's.
 
     ``missing='predict'`` accepts NaN in ``position_m`` and ``delta_p_pa`` (missing
     samples, masked by the filters); inf, and NaN in ``t`` / ``omega_cmd``, still raise.
@@ -273,7 +288,7 @@ def check_run(run: pd.DataFrame, sample_time: float | None = None, missing: str 
     if t.shape[0] < 3:
         raise DataError(f"run has {t.shape[0]} samples; need at least 3")
     # one channel rule and one sampling tolerance with the log readers (ehafdd.channels)
-    check_channels(dict(zip(REQUIRED_COLUMNS, out, strict=True)),
+    check_channels(dict(zip(REQUIRED_COLUMNS, out, strict=True)), params=params,
                    allow_nan=frozenset(MEASURED_COLUMNS) if mask_nan else frozenset())  # fmt: skip
     dt = np.diff(t)
     if np.any(dt <= 0):
