@@ -230,7 +230,7 @@ DIAGNOSIS_COLUMNS: tuple[Column, ...] = (
         "string",
         "",
         "name of a sensor judged faulty (delta_p, p_a, p_b, position), empty string for none",
-        "when sensor-fault isolation is on (a later feature)",
+        "with diagnose --sensor-check (monitor: not yet)",
         _D2,
     ),
     Column(
@@ -324,6 +324,14 @@ DIAGNOSE_JSON_KEYS: tuple[JsonKey, ...] = (
         "final (last value of each severity column), thresholds (leakage %, friction N), prognosis (the last "
         "prognosis event per quantity, keys as the monitor's prognosis lines, or null), prognosis_events",
         "with --severity",
+        _D2,
+    ),
+    JsonKey(
+        "sensor_faults",
+        "object",
+        "flagged_share (share of samples with a named sensor), samples (count per sensor name), dropped (the "
+        "flagged samples were dropped: --missing predict), events (t_on, t_off, sensor of each interval)",
+        "with --sensor-check",
         _D2,
     ),
 )

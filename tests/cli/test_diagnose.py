@@ -228,3 +228,30 @@ def test_diagnose_checks_out_before_work(run_df, tmp_path, capsys):
     assert main(["diagnose", str(src), "--strategy", "imm-ekf", "--out", str(tmp_path / "afile" / "p.csv")]) == 2
     assert "afile is a file, not a folder" in capsys.readouterr().err
     assert pd.read_parquet(src).shape == run_df.shape  # the input is untouched
+
+
+def test_sensor_check_names_a_biased_pressure_sensor(tmp_path):
+    """``--sensor-check``: a 0.3 MPa delta_p bias from 1.5 s is named in ``sensor_fault`` and the decision
+    is unknown (-1) there; before it nothing is named; with ``--missing predict`` the flagged samples
+    are dropped and the decision stays a condition."""
+    from ehafdd.plant import simulate
+
+    sc = {"input": {"kind": "steps", "amplitude_rad_s": 106.81, "period_s": 1.0},
+          "segment": [{"duration_s": 3.0, "condition": 1}],
+          "sensor_fault": [{"sensor": "delta_p", "kind": "bias", "start_s": 1.5, "value": 3e5}]}  # fmt: skip
+    run = simulate(sc, seed=0).to_pandas(true_state=False)
+    src = tmp_path / "run.parquet"
+    run.drop(columns=[c for c in run.columns if c.startswith("true_")]).to_parquet(src)
+    out = tmp_path / "p.parquet"
+    assert main(["diagnose", str(src), "--sensor-check", "--out", str(out), "--json", "--quiet"]) == 0
+    tab = pd.read_parquet(out)
+    t = tab["t"].to_numpy()
+    late = t > 1.7
+    assert (tab["sensor_fault"].to_numpy()[late] == "delta_p").mean() > 0.95
+    assert (tab["decision"].to_numpy()[late] == -1).mean() > 0.95
+    assert (tab["sensor_fault"].to_numpy()[t < 1.4] == "").all()
+    out2 = tmp_path / "q.parquet"
+    assert main(["diagnose", str(src), "--sensor-check", "--missing", "predict", "--out", str(out2), "--quiet"]) == 0
+    tab2 = pd.read_parquet(out2)
+    assert (tab2["sensor_fault"].to_numpy()[t > 1.7] == "delta_p").mean() > 0.95
+    assert (tab2["decision"].to_numpy() >= 1).all()

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..decision import UNKNOWN
 from ..errors import EhafddError
 from ..schema import DIAGNOSE_SCHEMA, EXIT_UNTRUSTWORTHY
 from ..strategies import get_strategy
@@ -97,6 +98,11 @@ def register(sub: Any) -> None:
     p.add_argument("--out", metavar="FILE", required=True, help="output table (.parquet or .csv)")
     add_config_options(p)
     add_severity_options(p)
+    p.add_argument("--sensor-check", action=argparse.BooleanOptionalAction, default=False,
+                   help="sensor-fault isolation (ehafdd.isolation, packaged thresholds): a sensor_fault column naming "
+                   "a faulty sensor ('' for none), decision -1 (unknown) where one is named; with --missing predict the "
+                   "flagged samples are dropped (delta_p replaced by p_a - p_b where both ports are healthy) and the "
+                   "diagnosis goes on with the others (default off: it costs about 25 %% more time)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_params_option(p, BANK_PARAMS_HELP)
@@ -234,6 +240,11 @@ def run(args: argparse.Namespace) -> int:
     df = _read_run(args, params, config)  # validated: labels, finite (or NaN with --missing predict)
     if len(df) > args.max_samples:
         raise EhafddError(_too_long(args.run, len(df), args.max_samples, params.actuator.sample_time))
+    iso = _sensor_check(df) if args.sensor_check else None
+    if iso is not None and args.missing == "predict":
+        from ..isolation import drop_flagged
+
+        df = drop_flagged(df, iso)
     bank_params, warnings = resolve_noise(args, config, params, df)
     announce_config("diagnose", config, given, warnings, quiet=args.quiet)
     progress = not args.quiet and sys.stderr.isatty()
@@ -255,6 +266,9 @@ def run(args: argparse.Namespace) -> int:
         levels=config.levels,
     )
     table = res.to_pandas()
+    sensor_summary = None
+    if iso is not None:
+        sensor_summary = _apply_sensor_check(table, iso, dropped=args.missing == "predict")
     thresholds = severity_thresholds(args) if args.severity else None
     sev_summary = None
     if thresholds is not None:
@@ -264,6 +278,8 @@ def run(args: argparse.Namespace) -> int:
     out["config"] = config_record(config, bank_params, given, warnings)
     if sev_summary is not None:
         out["severity"] = sev_summary
+    if sensor_summary is not None:
+        out["sensor_faults"] = sensor_summary
     if args.missing == "predict":
         out["missing_in_log"] = dict(df.attrs.get("missing", {}))
     if args.json:
@@ -287,6 +303,28 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.write(f"ehafdd diagnose: {res.reason}\n")
         return EXIT_UNTRUSTWORTHY
     return 0
+
+
+def _sensor_check(df: pd.DataFrame) -> Any:
+    """Sensor-fault isolation of the log with the packaged thresholds (they do not depend on the strategy)."""
+    from ..isolation import isolate_sensor_faults
+    from ..novelty import load_detector_settings
+
+    return isolate_sensor_faults(df, load_detector_settings("imm-svsf-vbl", True).isolation)
+
+
+def _apply_sensor_check(table: pd.DataFrame, iso: Any, dropped: bool) -> dict[str, Any]:
+    """Add ``sensor_fault`` to ``table`` (in place; decision -1 where a sensor is named unless dropped)."""
+    names = np.asarray(iso.sensor_fault, dtype=object)
+    table["sensor_fault"] = pd.array(names.astype(str), dtype="string")
+    flagged = names != ""
+    if not dropped and "decision" in table.columns:
+        dec = table["decision"].to_numpy(dtype=np.int64).copy()
+        dec[flagged] = UNKNOWN
+        table["decision"] = dec
+    counts = {str(k): int(v) for k, v in zip(*np.unique(names[flagged].astype(str), return_counts=True), strict=True)}
+    return {"flagged_share": float(np.mean(flagged)) if flagged.size else 0.0, "samples": counts, "dropped": dropped,
+            "events": [{"t_on": float(a), "t_off": float(b), "sensor": str(c)} for a, b, c in iso.events()]}  # fmt: skip
 
 
 def _severity(df: pd.DataFrame, params: Any, thresholds: dict[str, float], table: pd.DataFrame) -> dict[str, Any]:
