@@ -238,7 +238,7 @@ def time_fast(spec: Any, omega: NDArray, z: NDArray, interacting: bool = True) -
 
 def time_pipeline(
     strategy: str, run: pd.DataFrame, params: Any = None, chunk_rows: int = PIPELINE_CHUNK,
-    decimate: int = PIPELINE_DECIMATE,
+    decimate: int = PIPELINE_DECIMATE, severity: bool = False,
 ) -> Timing:  # fmt: skip
     """One run of the default diagnosis pipeline (the product configuration, :func:`ehafdd.monitor.prepare_monitor`).
 
@@ -259,6 +259,8 @@ def time_pipeline(
         Rows per chunk (the ``ehafdd monitor`` default).
     decimate : int
         Keep every ``decimate``-th row (the ``ehafdd monitor`` default).
+    severity : bool
+        Severity on as well (``ehafdd monitor --severity``).
 
     References
     ----------
@@ -270,7 +272,7 @@ def time_pipeline(
     chunks = [run.iloc[a : a + chunk_rows] for a in range(0, len(run), chunk_rows)]
     cfg = PRODUCT.replace(strategy=strategy)
     # set-up, not timed: the product bank and R by eq. 6-8 on the first r_window_s of the run (estimated once)
-    mon, _, _ = prepare_monitor(cfg, iter(chunks), params=params, decimate=decimate)
+    mon, _, _ = prepare_monitor(cfg, iter(chunks), params=params, decimate=decimate, severity=severity)
 
     def go() -> NDArray:
         frames = [mon.process(c)[1] for c in chunks]
@@ -327,18 +329,7 @@ def time_pipeline_severity(
     decimate : int
         Keep every ``decimate``-th row (the ``ehafdd monitor`` default).
     """
-    from .defaults import PRODUCT
-    from .monitor import prepare_monitor
-
-    chunks = [run.iloc[a : a + chunk_rows] for a in range(0, len(run), chunk_rows)]
-    cfg = PRODUCT.replace(strategy=strategy)
-    mon, _, _ = prepare_monitor(cfg, iter(chunks), params=params, decimate=decimate, severity=True)
-
-    def go() -> NDArray:
-        frames = [mon.process(c)[1] for c in chunks]
-        return np.concatenate([f["decision"].to_numpy(dtype=float) for f in frames])
-
-    return _timed(go)
+    return time_pipeline(strategy, run, params, chunk_rows, decimate, severity=True)
 
 
 def time_reference(spec: Any, omega: NDArray, z: NDArray, interacting: bool = True) -> Timing:
