@@ -160,7 +160,7 @@ def test_imm_of_ekfs_matches_filterpy(params):
 )
 def test_invariants_on_random_models(params, seed, n_modes, stay, r_scale, strategy, interacting):
     rng = np.random.default_rng(seed)
-    coeffs = params.mode_array()[rng.choice(9, n_modes, replace=False)] * rng.uniform(0.7, 1.3, (n_modes, 5))
+    coeffs = params.mode_array()[rng.choice(9, n_modes, replace=False), :5] * rng.uniform(0.7, 1.3, (n_modes, 5))
     leak = {f"l{i}": {"coefficient_m3_per_s_pa": c[3], "offset_m3_per_s": c[4]} for i, c in enumerate(coeffs)}
     fric = {f"f{i}": {"a1_n_s2_per_m2": c[0], "a2_n_s_per_m": c[1], "a3_n": abs(c[2])} for i, c in enumerate(coeffs)}
     Pi = rng.dirichlet(np.ones(n_modes), n_modes) * (1 - stay) + np.eye(n_modes) * stay

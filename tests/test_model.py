@@ -151,7 +151,7 @@ def test_one_step_schemes_are_first_order_accurate(params):
 
 def test_batch_broadcasting(params, rng):
     x = _random_states(rng, 6).reshape(2, 3, 4)
-    coeffs = params.mode_array()[:3]  # (3, 5) broadcasts against (2, 3)
+    coeffs = params.mode_array()[:3]  # (3, 7) broadcasts against (2, 3)
     out = transition(x, 50.0, coeffs, params.actuator)
     assert out.shape == (2, 3, 4)
     for i in range(2):

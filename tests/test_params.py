@@ -64,8 +64,9 @@ def test_filter_settings_section_6(params):
 
 def test_mode_array_columns(params):
     m = params.mode_array()
-    assert m.shape == (9, 5)
-    np.testing.assert_array_equal(m[6], [4.46e6, 1.86e4, 551.0, 2.52e-11, 1.38e-5])  # MinL + MajF
+    assert m.shape == (9, 7)
+    # MinL + MajF; no orifice term in the thesis set (eq. 6-5), default transition pressure
+    np.testing.assert_array_equal(m[6], [4.46e6, 1.86e4, 551.0, 2.52e-11, 1.38e-5, 0.0, 5.0e3])
 
 
 def test_round_trip(params, tmp_path):

@@ -368,7 +368,7 @@ class BankSpec:
 
     @property
     def coefficients(self) -> NDArray[np.float64]:
-        """(n, 5) mode coefficients."""
+        """(n, 7) mode coefficients (:data:`~ehafdd.params.MODE_COLUMNS`)."""
         all_c = self.params.mode_array()
         return np.ascontiguousarray(all_c[[i - 1 for i in self.mode_numbers]])
 

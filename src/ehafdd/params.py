@@ -54,6 +54,8 @@ __all__ = [
     "MODE_COLUMNS",
     "ModeCoefficients",
     "unpack_mode",
+    "mode_vector",
+    "ORIFICE_TRANSITION_PA",
     "ACTUATOR_COLUMNS",
     "actuator_vector",
     "RIG_CONSTANT_NAMES",
@@ -63,8 +65,12 @@ __all__ = [
 
 #: Column order of :meth:`EHAParams.mode_array`: the one packing of the mode coefficients
 #: (:class:`ModeCoefficients`); the model, the reference filters, the lumped plant and the
-#: numba kernels all read the packed vector through this order.
-MODE_COLUMNS = ("a1", "a2", "a3", "Lt", "QL0")
+#: numba kernels all read the packed vector through this order.  ``Ko`` and ``pt`` are the
+#: orifice term of the leakage law (:class:`LeakageLevel`); ``Ko = 0`` is eq. (6-5) exactly.
+MODE_COLUMNS = ("a1", "a2", "a3", "Lt", "QL0", "Ko", "pt")
+#: Laminar-transition pressure of the orifice term when a level gives none [Pa] (that of the
+#: rig simulator's orifices, ``RigParams.orifice_transition_pa``).
+ORIFICE_TRANSITION_PA = 5.0e3
 #: Order of the actuator constants packed by :func:`actuator_vector` (the kernels' ``act`` array).
 ACTUATOR_COLUMNS = ("pump_displacement", "piston_area", "mass", "chamber_volume", "bulk_modulus", "sample_time")
 
@@ -80,6 +86,10 @@ class ModeCoefficients(NamedTuple):
         Leakage coefficient [m^3/(s Pa)] (Table 6-2).
     QL0 : float or ndarray
         Leakage offset flow [m^3/s] (Table 6-2).
+    Ko : float or ndarray
+        Orifice leakage coefficient [m^3/(s Pa^0.5)] (0 for eq. 6-5).
+    pt : float or ndarray
+        Laminar-transition pressure of the orifice term [Pa] (> 0).
     """
 
     a1: Any
@@ -87,27 +97,54 @@ class ModeCoefficients(NamedTuple):
     a3: Any
     Lt: Any
     QL0: Any
+    Ko: Any
+    pt: Any
 
 
-def unpack_mode(coefficients: Any) -> ModeCoefficients:
-    """Split packed coefficients (..., 5) into named fields (the inverse of :meth:`Condition.coefficients`).
+def mode_vector(coefficients: Any) -> NDArray[np.float64]:
+    """Packed mode coefficients (..., 7) in the order :data:`MODE_COLUMNS`.
+
+    A vector of the first five columns ``[a1, a2, a3, Lt, QL0]`` (the first release's
+    packing, eq. 6-5) is completed with ``Ko = 0`` and ``pt =`` :data:`ORIFICE_TRANSITION_PA`.
 
     Parameters
     ----------
-    coefficients : array_like, shape (..., 5)
-        Packed in the order :data:`MODE_COLUMNS`.
+    coefficients : array_like, shape (..., 5) or (..., 7)
 
     Raises
     ------
     ParameterError
-        If the last axis does not have 5 entries.
+        If the last axis has neither 5 nor 7 entries, or a transition pressure is not positive.
     """
     c = np.asarray(coefficients, dtype=float)
-    if c.ndim == 0 or c.shape[-1] != len(MODE_COLUMNS):
+    n = len(MODE_COLUMNS)
+    if c.ndim == 0 or c.shape[-1] not in (5, n):
         raise ParameterError(
-            f"condition coefficients must have {len(MODE_COLUMNS)} entries ({', '.join(MODE_COLUMNS)}), "
+            f"condition coefficients must have {n} entries ({', '.join(MODE_COLUMNS)}) or the first 5, "
             f"got shape {c.shape}"
         )
+    if c.shape[-1] == 5:
+        pad = np.broadcast_to(np.array([0.0, ORIFICE_TRANSITION_PA]), c.shape[:-1] + (2,))
+        c = np.concatenate([c, pad], axis=-1)
+    if not np.all(c[..., 6] > 0.0):
+        raise ParameterError(f"condition coefficients: the transition pressure pt must be > 0, got {c[..., 6]}")
+    return c
+
+
+def unpack_mode(coefficients: Any) -> ModeCoefficients:
+    """Split packed coefficients (..., 7) into named fields (the inverse of :meth:`Condition.coefficients`).
+
+    Parameters
+    ----------
+    coefficients : array_like, shape (..., 7) or (..., 5)
+        Packed in the order :data:`MODE_COLUMNS` (five entries: eq. 6-5, see :func:`mode_vector`).
+
+    Raises
+    ------
+    ParameterError
+        If the last axis has neither 5 nor 7 entries.
+    """
+    c = mode_vector(coefficients)
     return ModeCoefficients(*(c[..., i] for i in range(len(MODE_COLUMNS))))
 
 
@@ -311,6 +348,8 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "leakage.*.coefficient_m3_per_s_pa": (0.0, 1e-8, "m^3/(s Pa)"),
     "leakage.*.offset_m3_per_s": (0.0, 1e-2, "m^3/s"),
     "leakage.*.valve_volts": (0.0, 10.0, "V"),
+    "leakage.*.orifice_coefficient_m3_per_s_sqrt_pa": (0.0, 1e-4, "m^3/(s Pa^0.5)"),
+    "leakage.*.orifice_transition_pa": (1.0, 1e6, "Pa"),
     "friction.*.a1_n_s2_per_m2": (0.0, 1e10, "N s^2/m^2"),
     "friction.*.a2_n_s_per_m": (-1e7, 1e7, "N s/m"),
     "friction.*.a3_n": (0.0, 1e6, "N"),
@@ -376,7 +415,20 @@ ACTUATOR_KEYS = {
     "bulk_modulus": "bulk_modulus_pa",
     "sample_time": "sample_time_s",
 }
-LEAKAGE_KEYS = {"coefficient": "coefficient_m3_per_s_pa", "offset": "offset_m3_per_s", "valve_volts": "valve_volts"}
+LEAKAGE_KEYS = {
+    "coefficient": "coefficient_m3_per_s_pa",
+    "offset": "offset_m3_per_s",
+    "valve_volts": "valve_volts",
+    "orifice_coefficient": "orifice_coefficient_m3_per_s_sqrt_pa",
+    "orifice_transition_pa": "orifice_transition_pa",
+}
+#: Keys a parameter file may leave out, with the value they then take (``valve_volts``: no rig
+#: setting; the orifice term: eq. 6-5).
+OPTIONAL_LEVEL_KEYS: dict[str, float] = {
+    "valve_volts": float("nan"),
+    "orifice_coefficient_m3_per_s_sqrt_pa": 0.0,
+    "orifice_transition_pa": ORIFICE_TRANSITION_PA,
+}
 FRICTION_KEYS = {"a1": "a1_n_s2_per_m2", "a2": "a2_n_s_per_m", "a3": "a3_n", "valve_volts": "valve_volts"}
 
 
@@ -389,25 +441,44 @@ def _name(obj: _Params, field_name: str) -> str:
 
 @dataclass(frozen=True, eq=False)
 class LeakageLevel(_Params):
-    """One leakage level (Table 6-2): Q_L = Lt dP + sgn(dP) QL0 (eq. 5-10).
+    r"""One leakage level: :math:`Q_L = L_t\Delta P + \mathrm{sgn}(\Delta P) Q_{L0} + K_o\,\mathrm{sq}(\Delta P)`.
+
+    With ``orifice_coefficient`` = 0 (the default) this is eq. (5-10) with Table 6-2, the law
+    of eq. (6-5).  A positive ``orifice_coefficient`` adds the turbulent orifice flow of a
+    leakage path, :math:`K_o\,\mathrm{sq}(\Delta P)` with
+    :math:`\mathrm{sq}(p) = p / (p^2 + p_t^2)^{1/4}`: the signed square root
+    :math:`\mathrm{sgn}(p)\sqrt{|p|}` above the transition pressure :math:`p_t`, laminar
+    (linear, slope :math:`1/\sqrt{p_t}`) below it, so the filter Jacobian stays finite at
+    :math:`\Delta P = 0` (eq. 5-9 with a laminar region; see :mod:`ehafdd.model`).
 
     Parameters
     ----------
     name : str
         Level name (``normal``, ``minor``, ``major``).
     coefficient : float
-        Overall leakage coefficient Lt [m^3/(s Pa)].
+        Overall (laminar) leakage coefficient Lt [m^3/(s Pa)].
     offset : float
         Leakage offset flow QL0 [m^3/s].
     valve_volts : float
         Leakage throttling-valve command that produces this level on the rig
         (Table 4-3) [V], 0..10; NaN when the level has no rig setting.
+    orifice_coefficient : float
+        Orifice coefficient Ko [m^3/(s Pa^0.5)] (``Cd A sqrt(2/rho)`` of the leakage
+        orifices); 0 = eq. (6-5).
+    orifice_transition_pa : float
+        Laminar-transition pressure p_t of the orifice term [Pa].
+
+    References
+    ----------
+    Thesis eq. (5-9) (orifice flow), eq. (5-10) and Table 6-2 (the linear law), eq. (6-5).
     """
 
     name: str
     coefficient: float
     offset: float
     valve_volts: float = float("nan")
+    orifice_coefficient: float = 0.0
+    orifice_transition_pa: float = ORIFICE_TRANSITION_PA
 
     def __post_init__(self) -> None:
         _name(self, "name")
@@ -494,10 +565,11 @@ class Condition(_Params):
         return (self.leakage.valve_volts, self.friction.valve_volts)
 
     def coefficients(self) -> NDArray[np.float64]:
-        """``[a1, a2, a3, Lt, QL0]`` of this condition, packed in the order :data:`MODE_COLUMNS`."""
+        """``[a1, a2, a3, Lt, QL0, Ko, pt]`` of this condition, packed in the order :data:`MODE_COLUMNS`."""
+        lk = self.leakage
         named = ModeCoefficients(
             a1=self.friction.a1, a2=self.friction.a2, a3=self.friction.a3,
-            Lt=self.leakage.coefficient, QL0=self.leakage.offset,
+            Lt=lk.coefficient, QL0=lk.offset, Ko=lk.orifice_coefficient, pt=lk.orifice_transition_pa,
         )  # fmt: skip
         return np.array([getattr(named, c) for c in MODE_COLUMNS], dtype=float)
 
@@ -796,8 +868,13 @@ class EHAParams(_Params):
         return None
 
     def mode_array(self) -> NDArray[np.float64]:
-        """Coefficients of all modes, shape (n_modes, 5), columns :data:`MODE_COLUMNS`."""
+        """Coefficients of all modes, shape (n_modes, 7), columns :data:`MODE_COLUMNS`."""
         return np.stack([c.coefficients() for c in self.conditions])
+
+    @property
+    def leakage_law(self) -> str:
+        """``'linear'`` (eq. 6-5: no level has an orifice term) or ``'orifice'`` (at least one has)."""
+        return "orifice" if any(lv.orifice_coefficient != 0.0 for lv in self.leakage.values()) else "linear"
 
     def _with_level(self, kind: str, level: str, changes: Mapping[str, float]) -> EHAParams:
         table: Mapping[str, Any] = self.leakage if kind == "leakage" else self.friction
@@ -808,8 +885,14 @@ class EHAParams(_Params):
         conds = tuple(c.replace(**{kind: new}) if getattr(c, kind).name == level else c for c in self.conditions)
         return self.replace(**{kind: levels, "conditions": conds})
 
-    def with_leakage(self, level: str, coefficient: float | None = None, offset: float | None = None) -> EHAParams:
-        """Copy with one leakage level's eq. (5-10) coefficients replaced (every condition using it follows).
+    def with_leakage(
+        self,
+        level: str,
+        coefficient: float | None = None,
+        offset: float | None = None,
+        orifice_coefficient: float | None = None,
+    ) -> EHAParams:
+        """Copy with one leakage level's coefficients replaced (every condition using it follows).
 
         Parameters
         ----------
@@ -819,13 +902,16 @@ class EHAParams(_Params):
             Lt [m^3/(s Pa)]; None keeps the present value.
         offset : float, optional
             QL0 [m^3/s]; None keeps the present value.
+        orifice_coefficient : float, optional
+            Ko [m^3/(s Pa^0.5)] of the orifice term (:class:`LeakageLevel`); None keeps it.
 
         Raises
         ------
         ParameterError
             Unknown level, or a value outside :data:`RANGES` (never clamped).
         """
-        return self._with_level("leakage", level, {"coefficient": coefficient, "offset": offset})  # type: ignore[dict-item]
+        changes = {"coefficient": coefficient, "offset": offset, "orifice_coefficient": orifice_coefficient}
+        return self._with_level("leakage", level, changes)  # type: ignore[arg-type]
 
     def with_friction(
         self, level: str, a1: float | None = None, a2: float | None = None, a3: float | None = None
@@ -1002,8 +1088,8 @@ def params_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> EHAPara
             vals = {
                 f: (
                     r.number(f"{kind}.{name}.{k}", rng=f"{kind}.*.{k}")
-                    if k in tab[name] or k != "valve_volts"
-                    else float("nan")
+                    if k in tab[name] or k not in OPTIONAL_LEVEL_KEYS
+                    else OPTIONAL_LEVEL_KEYS[k]
                 )
                 for f, k in keys.items()
             }
@@ -1248,6 +1334,11 @@ def params_to_toml(params: EHAParams) -> str:
         ]
         if np.isfinite(lv.valve_volts):
             out.append(f"valve_volts = {_fmt(lv.valve_volts)}")
+        if lv.orifice_coefficient != 0.0:  # eq. (6-5) files stay as they were
+            out += [
+                f"orifice_coefficient_m3_per_s_sqrt_pa = {_fmt(lv.orifice_coefficient)}",
+                f"orifice_transition_pa = {_fmt(lv.orifice_transition_pa)}",
+            ]
         out.append("")
     for name, fr in params.friction.items():
         out += [

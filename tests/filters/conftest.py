@@ -38,3 +38,21 @@ def lumped_run(p: EHAParams, seconds: float, seed: int = 0, switch_s: float = 1.
 def short_run(params):
     """0.3 s of Test-1-like data switching condition every 0.05 s (conditions 1..6)."""
     return lumped_run(params, 0.3, seed=1, switch_s=0.05)
+
+
+@pytest.fixture(scope="session")
+def orifice_params():
+    """The packaged plant-identified bank with the laminar + orifice leakage law."""
+    import tomllib
+    from importlib import resources
+
+    from ehafdd.params import params_from_dict
+
+    text = resources.files("ehafdd").joinpath("data/plant_identified_orifice.toml").read_text(encoding="utf-8")
+    return params_from_dict(tomllib.loads(text), "plant_identified_orifice.toml")
+
+
+@pytest.fixture(scope="session")
+def orifice_short_run(orifice_params):
+    """0.3 s of Test-1-like data of the orifice-law model, condition switching every 0.05 s."""
+    return lumped_run(orifice_params, 0.3, seed=1, switch_s=0.05)

@@ -16,6 +16,7 @@ EXAMPLES = """\
   ehafdd calibrate --rig my_rig.toml --tables # residuals of another [rig] table
   ehafdd calibrate --fit --major-friction table_5_3   # major friction on Table 5-3 instead of Table 4-2
   ehafdd calibrate --bank-params src/ehafdd/data/plant_identified.toml   # regenerate the product bank
+  ehafdd calibrate --bank-params src/ehafdd/data/plant_identified_orifice.toml --leakage-law orifice
 """
 
 
@@ -56,6 +57,13 @@ def register(sub: Any) -> None:
         "friction level identified on the rig's steady states at 15-150 rad/s (the packaged "
         "plant_identified.toml is this file for the built-in rig)",
     )
+    p.add_argument(
+        "--leakage-law",
+        choices=["linear", "orifice"],
+        default="linear",
+        help="leakage law of --bank-params: eq. 5-10, a line with an offset (default), or laminar + orifice, "
+        "Lt dP + Ko sq(dP), the law of the plant's leakage paths (plant_identified_orifice.toml)",
+    )
     p.set_defaults(func=run)
 
 
@@ -81,7 +89,9 @@ def run(args: argparse.Namespace) -> int:
         from ._common import check_output
 
         check_output(args.bank_params, "--bank-params", (".toml",))
-        ident = plant_identified_params(rig=None if args.rig is None else load_rig_params(args.rig))
+        ident = plant_identified_params(
+            rig=None if args.rig is None else load_rig_params(args.rig), leakage_law=args.leakage_law
+        )
         print(save_params(ident, args.bank_params))
         if not (args.fit or args.fit_dynamic or args.tables or args.figures or args.dynamic):
             return 0

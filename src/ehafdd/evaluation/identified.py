@@ -14,6 +14,11 @@ to steady operating points of the plant over the whole benchmark speed range:
 The steady points come from :func:`ehafdd.plant.rig_steady_state`, which is what
 constant-speed runs on the rig settle to (the identification experiments of Chapter 5
 without their noise).  Everything else of the parameter set is kept.
+
+``leakage_law="orifice"`` fits the laminar + orifice law instead of eq. (5-10)
+(:func:`ehafdd.identify.fit_orifice_leakage`, offset 0, the rig's orifice transition
+pressure): the law of the plant's own leakage paths, which the bank then carries
+(:class:`ehafdd.params.LeakageLevel`).
 """
 
 from __future__ import annotations
@@ -27,7 +32,10 @@ import pandas as pd
 
 from ..errors import IdentifiabilityWarning
 
-__all__ = ["IDENTIFICATION_SPEEDS_RAD_S", "steady_points", "plant_identified_params"]
+__all__ = ["IDENTIFICATION_SPEEDS_RAD_S", "LEAKAGE_LAWS", "steady_points", "plant_identified_params"]
+
+#: Leakage laws of the fit: eq. (5-10) (``linear``) or laminar + orifice (``orifice``).
+LEAKAGE_LAWS = ("linear", "orifice")
 
 #: Speeds of the identification (the benchmark's range, 15..150 rad/s).
 IDENTIFICATION_SPEEDS_RAD_S = tuple(float(x) for x in np.linspace(15.0, 150.0, 10))
@@ -65,25 +73,53 @@ def _at_least_zero(value: float, level: str, symbol: str, unit: str) -> float:
 
 
 def plant_identified_params(
-    params: Any = None, speeds_rad_s: Any = IDENTIFICATION_SPEEDS_RAD_S, rig: Any = None
+    params: Any = None, speeds_rad_s: Any = IDENTIFICATION_SPEEDS_RAD_S, rig: Any = None, leakage_law: str = "linear"
 ) -> Any:
     """``params`` with every leakage and friction level re-fitted on the plant (module docstring).
+
+    Parameters
+    ----------
+    params : EHAParams, optional
+        Starting parameter set (default: the packaged thesis parameters).
+    speeds_rad_s : sequence of float
+        Pump speeds of the steady points [rad/s].
+    rig : RigParams, optional
+        The plant (default: the calibrated rig).
+    leakage_law : {'linear', 'orifice'}
+        Eq. (5-10) or the laminar + orifice law (:data:`LEAKAGE_LAWS`).
 
     Returns
     -------
     EHAParams
-        Named ``<name>+plant-identified``.
-    """
-    from ..identify import fit_friction, fit_leakage
-    from ..params import default_params
+        Named ``<name>+plant-identified`` (``+plant-identified-orifice`` for the orifice law).
 
+    References
+    ----------
+    Thesis eqs. (5-9), (5-10), (5-13).
+    """
+    from ..errors import ParameterError
+    from ..identify import fit_friction, fit_leakage, fit_orifice_leakage
+    from ..params import default_params
+    from ..plant import RigParams
+
+    if leakage_law not in LEAKAGE_LAWS:
+        raise ParameterError(f"leakage_law must be one of {', '.join(LEAKAGE_LAWS)}, got {leakage_law!r}")
     p = default_params() if params is None else params
     act = p.actuator
     fric_volts = sorted({lvl.valve_volts for lvl in p.friction.values()})
     normal_leak = max(lvl.valve_volts for lvl in p.leakage.values())
+    pt = (RigParams() if rig is None else rig).orifice_transition_pa
     leak = {}
     for name, lvl in p.leakage.items():
         pts = pd.concat([steady_points(lvl.valve_volts, fv, speeds_rad_s, rig) for fv in fric_volts], ignore_index=True)
+        if leakage_law == "orifice":
+            of = fit_orifice_leakage(pts, act, transition_pa=pt, level=name)
+            leak[name] = dataclasses.replace(
+                lvl, coefficient=_at_least_zero(of.coefficient, name, "Lt", "m^3/(s Pa)"), offset=0.0,
+                orifice_coefficient=_at_least_zero(of.orifice_coefficient, name, "Ko", "m^3/(s Pa^0.5)"),
+                orifice_transition_pa=float(pt),
+            )  # fmt: skip
+            continue
         fit = fit_leakage(pts, act, level=name)
         leak[name] = dataclasses.replace(
             lvl, coefficient=_at_least_zero(fit.coefficient, name, "Lt", "m^3/(s Pa)"),
@@ -95,4 +131,5 @@ def plant_identified_params(
         fric[name] = dataclasses.replace(lvl, a1=ff.a1, a2=ff.a2, a3=ff.a3)
     conds = tuple(dataclasses.replace(c, leakage=leak[c.leakage.name], friction=fric[c.friction.name])
                   for c in p.conditions)  # fmt: skip
-    return dataclasses.replace(p, leakage=leak, friction=fric, conditions=conds, name=f"{p.name}+plant-identified")
+    suffix = "+plant-identified" + ("-orifice" if leakage_law == "orifice" else "")
+    return dataclasses.replace(p, leakage=leak, friction=fric, conditions=conds, name=f"{p.name}{suffix}")

@@ -405,19 +405,28 @@ def _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting, full):
 
 
 @_inline
-def _model_args(C, j):
-    """Condition coefficients (a1, a2, a3, Lt, QL0) of mode j."""
-    return C[0, j], C[1, j], C[2, j], C[3, j], C[4, j]
+def _model_args(C, j, orifice):
+    """Condition coefficients (a1, a2, a3, Lt, QL0, Ko, pt) of mode j (:data:`ehafdd.params.MODE_COLUMNS`).
+
+    ``orifice`` is a constant of each inlined copy: with 0 (no mode has an orifice term,
+    eq. 6-5) Ko is the literal 0, so the compiler removes the orifice branch of the model
+    and the loop is the eq. (6-5) code exactly.
+    """
+    Ko = C[5, j] if orifice != 0 else 0.0
+    return C[0, j], C[1, j], C[2, j], C[3, j], C[4, j], Ko, C[6, j]
 
 
 @_inline
-def _predict_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP):
+def _predict_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, orifice):
     """Eqs. (3-3), (3-4), (3-6) for all modes: XP (4, n), packed PP (10, n), any scheme.
 
     Called with constant ``scheme`` / ``nsub`` codes (the scheme switch of :func:`_run_bank`),
     so that each inlined copy holds one discretisation and its own loop over the modes; the
     sub-stepped scheme has the Jacobian structure of the others (a 3x3 motion block, two
     entries in the pressure row, a zero fourth column), so the covariance algebra is shared.
+    The orifice leakage term keeps that structure too (it reads the pressure of eq. 6-3 from
+    the motion state, :mod:`ehafdd.model`); ``orifice`` (constant per copy) says whether a mode
+    carries it (:func:`_model_args`).
     """
     Dp, A, M, V0, beta, T = act[0], act[1], act[2], act[3], act[4], act[5]
     q00 = Q[0, 0]
@@ -431,13 +440,13 @@ def _predict_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP):
     q23 = Q[2, 3]
     q33 = Q[3, 3]
     for j in range(n):
-        a1, a2, a3, Lt, QL0 = _model_args(C, j)
+        a1, a2, a3, Lt, QL0, Ko, pt = _model_args(C, j, orifice)
         x1 = X0[0, j]
         x2 = X0[1, j]
         x3 = X0[2, j]
         x4 = X0[3, j]
-        y = _step_inl(x1, x2, x3, x4, u, a1, a2, a3, Lt, QL0, Dp, A, M, V0, beta, T, scheme, nsub)
-        J = _jac_inl(x1, x2, x3, x4, u, a1, a2, a3, Lt, QL0, Dp, A, M, V0, beta, T, scheme, nsub)
+        y = _step_inl(x1, x2, x3, x4, u, a1, a2, a3, Lt, QL0, Ko, pt, Dp, A, M, V0, beta, T, scheme, nsub)
+        J = _jac_inl(x1, x2, x3, x4, u, a1, a2, a3, Lt, QL0, Ko, pt, Dp, A, M, V0, beta, T, scheme, nsub)
         XP[0, j] = y[0]
         XP[1, j] = y[1]
         XP[2, j] = y[2]
@@ -475,7 +484,7 @@ def _predict_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP):
 
 
 @_inline
-def _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak):
+def _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak, orifice):
     """Unscented prediction of every mode (additive process noise), scaled sigma points.
 
     chi_0 = x, chi_i = x + c L e_i, chi_{n+i} = x - c L e_i (L the lower Cholesky factor of
@@ -489,7 +498,7 @@ def _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, n
     wc0 = ut[2]
     wi = ut[3]
     for j in range(n):
-        a1, a2, a3, Lt, QL0 = _model_args(C, j)
+        a1, a2, a3, Lt, QL0, Ko, pt = _model_args(C, j, orifice)
         x0, x1, x2, x3 = X0[0, j], X0[1, j], X0[2, j], X0[3, j]
         p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = _load10(P0, j)
         lo, bad, weak = _chol_s(p00, p01, p02, p03, p11, p12, p13, p22, p23, p33)
@@ -515,7 +524,7 @@ def _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, n
                 y1 = x1 + sg * Lc[1, col]
                 y2 = x2 + sg * Lc[2, col]
                 y3 = x3 + sg * Lc[3, col]
-            f = _step_inl(y0, y1, y2, y3, u, a1, a2, a3, Lt, QL0, Dp, A, M, V0, beta, T, scheme, nsub)
+            f = _step_inl(y0, y1, y2, y3, u, a1, a2, a3, Lt, QL0, Ko, pt, Dp, A, M, V0, beta, T, scheme, nsub)
             Sg[s, 0] = f[0]
             Sg[s, 1] = f[1]
             Sg[s, 2] = f[2]
@@ -792,11 +801,11 @@ def _bank_steps(predictor, updater, z, omega, C, act, scheme, nsub, Q, R, Pi, in
     ``updater`` codes, so every compiled loop holds only its own pieces (and one copy of
     the prediction per discretisation scheme).  The arguments are grouped in tuples (a call
     with more than 30 arguments compiles to a ``*args`` call, which numba cannot inline):
-    ``opts`` = (boundary, psi, gamma, saturation, psi_shape, ut), ``outs`` = (mu_out, x_out,
+    ``opts`` = (boundary, psi, gamma, saturation, psi_shape, ut, orifice), ``outs`` = (mu_out, x_out,
     nis_out, P_out), ``bufs`` = (Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc), ``vecs`` = (cbar,
     icb, ll, dets), ``counts`` = (nbad, nweak).
     """
-    boundary, psi, gamma, saturation, psi_shape, ut = opts
+    boundary, psi, gamma, saturation, psi_shape, ut, orifice = opts
     mu_out, x_out, nis_out, P_out = outs
     Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc = bufs
     cbar, icb, ll, dets = vecs
@@ -810,14 +819,21 @@ def _bank_steps(predictor, updater, z, omega, C, act, scheme, nsub, Q, R, Pi, in
         u = om_prev[0]
         _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting, full)
         if predictor == PRED_LINEARISED:
-            if scheme == 1:
-                _predict_soa(n, u, C, act, 1, 1, Q, X0, P0, XP, PP)
+            if orifice != 0:
+                if scheme == 1:
+                    _predict_soa(n, u, C, act, 1, 1, Q, X0, P0, XP, PP, 1)
+                else:
+                    _predict_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, 1)
+            elif scheme == 1:
+                _predict_soa(n, u, C, act, 1, 1, Q, X0, P0, XP, PP, 0)
             elif scheme == 0:
-                _predict_soa(n, u, C, act, 0, 1, Q, X0, P0, XP, PP)
+                _predict_soa(n, u, C, act, 0, 1, Q, X0, P0, XP, PP, 0)
             else:
-                _predict_soa(n, u, C, act, 2, nsub, Q, X0, P0, XP, PP)
+                _predict_soa(n, u, C, act, 2, nsub, Q, X0, P0, XP, PP, 0)
+        elif orifice != 0:
+            _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak, 1)
         else:
-            _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak)
+            _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak, 0)
         if updater == UPD_KALMAN_H2:
             _update_kalman_h2(z, k, n, XP, PP, Xs, Ps, R, ll, dets, nbad, nweak)
         else:
@@ -875,6 +891,13 @@ def _run_bank(steps, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, int
     T = z.shape[0]
     m = z.shape[1]
     n = coeffs.shape[0]
+    if coeffs.shape[1] != 7:
+        raise ValueError("mode coefficients must have the 7 columns of ehafdd.params.MODE_COLUMNS")
+    # 1 when a mode carries the orifice leakage term (the loops then hold its branch)
+    orifice = 0
+    for j in range(n):
+        if coeffs[j, 5] != 0.0:
+            orifice = 1
     Xs = np.empty((4, n))
     Ps = np.empty((10, n))
     Es = np.empty((m, n))
@@ -899,7 +922,7 @@ def _run_bank(steps, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, int
     Lc = np.zeros((4, 4))
     nbad = np.zeros(n, dtype=np.int64)
     nweak = np.zeros(n, dtype=np.int64)
-    steps(z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, (boundary, psi, gamma, saturation, psi_shape, ut),
+    steps(z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, (boundary, psi, gamma, saturation, psi_shape, ut, orifice),
           mu, om_prev, stats, (mu_out, x_out, nis_out, P_out), (Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc),
           (cbar, icb, ll, dets), (nbad, nweak))  # fmt: skip
     for j in range(n):

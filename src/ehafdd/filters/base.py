@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError
 from ..model import ModelConfig, jacobian_components, step_components
-from ..params import ActuatorParams, Condition, actuator_vector, unpack_mode
+from ..params import ActuatorParams, Condition, actuator_vector, mode_vector, unpack_mode
 
 __all__ = [
     "FilterState",
@@ -183,8 +183,9 @@ class EHAModeModel:
 
     Parameters
     ----------
-    coefficients : array_like, shape (5,)
-        ``[a1, a2, a3, Lt, QL0]`` of the mode.
+    coefficients : array_like, shape (7,)
+        ``[a1, a2, a3, Lt, QL0, Ko, pt]`` of the mode (:data:`~ehafdd.params.MODE_COLUMNS`;
+        the first five alone mean eq. 6-5).
     actuator : ActuatorParams
     config : ModelConfig
         Discretisation (default ``implicit``, see :mod:`ehafdd.model`).
@@ -199,7 +200,7 @@ class EHAModeModel:
         cls, condition: Condition | ArrayLike, actuator: ActuatorParams, config: ModelConfig = _DEFAULT_CONFIG
     ) -> EHAModeModel:
         """Build from a :class:`~ehafdd.params.Condition` or coefficient vector."""
-        c = condition.coefficients() if isinstance(condition, Condition) else np.asarray(condition, dtype=float)
+        c = condition.coefficients() if isinstance(condition, Condition) else mode_vector(condition)
         return cls(coefficients=np.array(c, dtype=float), actuator=actuator, config=config)
 
     def _args(self) -> tuple:

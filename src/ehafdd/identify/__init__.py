@@ -65,10 +65,12 @@ from .static import (
     DeadZoneResult,
     FrictionFit,
     LeakageFit,
+    OrificeLeakageFit,
     SteadyGainResult,
     dead_zone,
     fit_friction,
     fit_leakage,
+    fit_orifice_leakage,
     steady_gain,
 )
 
@@ -119,5 +121,7 @@ __all__ = [
     "dead_zone",
     "fit_friction",
     "fit_leakage",
+    "fit_orifice_leakage",
+    "OrificeLeakageFit",
     "steady_gain",
 ]

@@ -24,7 +24,7 @@ from scipy import signal as _sig
 
 from ..errors import DataError
 from ..model import ModelConfig, step_components
-from ..params import ActuatorParams, Condition
+from ..params import MODE_COLUMNS, ActuatorParams, Condition, mode_vector
 from ..signals import differentiate
 
 __all__ = [
@@ -125,7 +125,7 @@ def _lumped_loop(om, coeffs, x0, Dp, A, M, V0, beta, T, code, nsub):  # noqa: AN
         out[k, 3] = x4
         c = coeffs[k]
         x1, x2, x3, x4 = _step_jit(
-            x1, x2, x3, x4, om[k], c[0], c[1], c[2], c[3], c[4], Dp, A, M, V0, beta, T, code, nsub
+            x1, x2, x3, x4, om[k], c[0], c[1], c[2], c[3], c[4], c[5], c[6], Dp, A, M, V0, beta, T, code, nsub
         )
     return out
 
@@ -150,8 +150,9 @@ def lumped_run(
     ----------
     omega_cmd : array_like, shape (T,)
         Pump-speed command [rad/s] per sample (sample time ``actuator.sample_time``).
-    condition : Condition or array_like, shape (5,) or (T, 5)
-        Coefficients ``[a1, a2, a3, Lt, QL0]`` (per sample allows switches).
+    condition : Condition or array_like, shape (7,) or (T, 7)
+        Coefficients in the order of :data:`~ehafdd.params.MODE_COLUMNS` (per sample allows
+        switches; the first five alone mean eq. 6-5).
     actuator : ActuatorParams
     seed : int, optional
         Seed of the measurement noise.
@@ -174,8 +175,8 @@ def lumped_run(
     om = np.ascontiguousarray(np.asarray(omega_cmd, dtype=float))
     if om.ndim != 1 or om.shape[0] < 3:
         raise DataError(f"omega must be a 1-D array of at least 3 samples, got shape {om.shape}")
-    c = np.asarray(condition.coefficients() if isinstance(condition, Condition) else condition, dtype=float)
-    coeffs = np.ascontiguousarray(np.broadcast_to(c, (om.shape[0], 5)))
+    c = condition.coefficients() if isinstance(condition, Condition) else mode_vector(condition)
+    coeffs = np.ascontiguousarray(np.broadcast_to(c, (om.shape[0], len(MODE_COLUMNS))))
     a = actuator
     config = ModelConfig() if config is None else config
     x = _lumped_loop(

@@ -36,7 +36,8 @@ from scipy import stats
 
 from .. import reference as ref
 from ..errors import DataError, IdentifiabilityWarning
-from ..params import ActuatorParams
+from ..model import leakage_flow
+from ..params import ORIFICE_TRANSITION_PA, ActuatorParams
 from .runs import RAD_S_PER_VOLT, require_columns, velocity_of
 
 __all__ = [
@@ -45,6 +46,8 @@ __all__ = [
     "DeadZoneResult",
     "SteadyGainResult",
     "fit_leakage",
+    "OrificeLeakageFit",
+    "fit_orifice_leakage",
     "fit_friction",
     "dead_zone",
     "dead_zone_width",
@@ -203,6 +206,120 @@ def fit_leakage(points: pd.DataFrame, actuator: ActuatorParams, level: str = "")
         coefficient_stderr=float(res.stderr),
         offset_stderr=float(res.intercept_stderr),
         r2=float(res.rvalue**2),
+        points=p,
+        level=level,
+    )
+
+
+@dataclass(frozen=True)
+class OrificeLeakageFit:
+    r"""Least-squares laminar + orifice leakage law :math:`Q_L = L_t\Delta P + K_o\,\mathrm{sq}(\Delta P)`.
+
+    Attributes
+    ----------
+    coefficient : float
+        Laminar coefficient Lt [m^3/(s Pa)].
+    orifice_coefficient : float
+        Orifice coefficient Ko [m^3/(s Pa^0.5)].
+    transition_pa : float
+        Laminar-transition pressure of ``sq`` used in the fit [Pa].
+    coefficient_stderr, orifice_stderr : float
+        Standard errors of the two coefficients.
+    r2 : float
+        Coefficient of determination.
+    points : DataFrame
+        The steady points used.
+    level : str
+        Leakage level name (if known).
+    """
+
+    coefficient: float
+    orifice_coefficient: float
+    transition_pa: float
+    coefficient_stderr: float
+    orifice_stderr: float
+    r2: float
+    points: pd.DataFrame = field(repr=False)
+    level: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        return {
+            "level": self.level,
+            "coefficient_m3_per_s_pa": self.coefficient,
+            "orifice_coefficient_m3_per_s_sqrt_pa": self.orifice_coefficient,
+            "orifice_transition_pa": self.transition_pa,
+            "coefficient_stderr": self.coefficient_stderr,
+            "orifice_stderr": self.orifice_stderr,
+            "r2": self.r2,
+            "n_points": len(self.points),
+        }
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The steady points with the fitted leakage."""
+        out = self.points.copy()
+        dp = out["delta_p_abs_pa"].to_numpy()
+        out["fit_m3_s"] = leakage_flow(dp, self.coefficient, 0.0, self.orifice_coefficient, self.transition_pa)
+        return out
+
+
+def fit_orifice_leakage(
+    points: pd.DataFrame, actuator: ActuatorParams, transition_pa: float = ORIFICE_TRANSITION_PA, level: str = ""
+) -> OrificeLeakageFit:
+    r"""Fit Lt and Ko of the laminar + orifice leakage law to steady points.
+
+    The leaked flow of each steady point, :math:`Q_L = D_p\omega - A\dot x` (as in
+    :func:`fit_leakage`), is regressed on :math:`[\Delta P,\ \mathrm{sq}(\Delta P)]` through
+    the origin (linear least squares; ``sq`` of :func:`ehafdd.model.leakage_flow` with the
+    given transition pressure).  The law is that of a laminar path in parallel with an
+    orifice (eq. 5-9); it has no offset, so it also holds at the low pressures of a stalled
+    piston, where the line of eq. (5-10) puts no pressure at all.
+
+    Parameters
+    ----------
+    points : DataFrame
+        ``omega_cmd``, ``velocity_m_s``, ``delta_p_pa`` per steady segment (one leakage level,
+        dP spread by friction level and pump speed).
+    actuator : ActuatorParams
+        Supplies Dp and A.
+    transition_pa : float
+        Laminar-transition pressure of ``sq`` [Pa] (> 0).
+    level : str
+        Name stored with the result.
+
+    Raises
+    ------
+    DataError
+        With fewer than 3 points or no spread in dP.
+
+    References
+    ----------
+    Thesis eq. (5-9) (orifice flow), eq. (5-10) (the leakage test).
+    """
+    p = _leak_points(points[points["steady"]] if "steady" in points.columns else points, actuator)
+    if len(p) < 3:
+        raise DataError(f"leakage fit needs at least 3 steady points, got {len(p)}")
+    if not transition_pa > 0.0:
+        raise DataError(f"leakage fit: the transition pressure must be > 0, got {transition_pa!r}")
+    dp = p["delta_p_abs_pa"].to_numpy()
+    if np.ptp(dp) <= 1e-3 * max(np.abs(dp).max(), 1.0):
+        raise DataError("leakage fit: all steady points have the same dP; vary the friction valve or the speed")
+    q = p["leakage_abs_m3_s"].to_numpy()
+    X = np.column_stack([dp, leakage_flow(dp, 0.0, 0.0, 1.0, transition_pa)])
+    coef, *_ = np.linalg.lstsq(X, q, rcond=None)
+    resid = q - X @ coef
+    dof = max(len(q) - 2, 1)
+    cov = float(resid @ resid) / dof * np.linalg.inv(X.T @ X)
+    tss = float(np.sum((q - q.mean()) ** 2))
+    if coef[0] < 0 or coef[1] < 0:
+        _warn(f"leakage fit: negative Lt or Ko (Lt={coef[0]:.3g}, Ko={coef[1]:.3g}); check the data")
+    return OrificeLeakageFit(
+        coefficient=float(coef[0]),
+        orifice_coefficient=float(coef[1]),
+        transition_pa=float(transition_pa),
+        coefficient_stderr=float(np.sqrt(cov[0, 0])),
+        orifice_stderr=float(np.sqrt(cov[1, 1])),
+        r2=float(1.0 - float(resid @ resid) / tss) if tss > 0 else 1.0,
         points=p,
         level=level,
     )

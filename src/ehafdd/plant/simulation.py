@@ -609,7 +609,7 @@ def _run_lumped(
 ) -> tuple[NDArray[np.float64], ...]:
     """The lumped plant over ``m`` samples from state ``x0``; inputs may hold one more sample,
     whose state (the next chunk's ``x0``) is returned last."""
-    from ..model import simulate_lumped
+    from ..model import leakage_flow, simulate_lumped
 
     modes = pars.mode_array()
     coeffs = modes[cond - 1]
@@ -621,6 +621,6 @@ def _run_lumped(
     pa = pr + np.maximum(dp, 0.0)
     pb = pr + np.maximum(-dp, 0.0)
     mc = unpack_mode(modes[cond - 1])
-    ql = mc.Lt * dp + np.sign(dp) * mc.QL0
+    ql = leakage_flow(dp, mc.Lt, mc.QL0, mc.Ko, mc.pt)
     ff = mc.a2 * v + (mc.a1 * v * v + mc.a3) * np.sign(v)
     return x, v, acc, pa, pb, dp, omega.copy(), ql, np.zeros_like(x), ff, np.array(x_next, dtype=float)
