@@ -206,6 +206,23 @@ def jacobian_components(x1, x2, x3, x4, omega, a1, a2, a3, Lt, QL0, Ko, pt, Dp, 
     term depends on x2 and x3 through P of eq. (6-3), with
     ``sq'(P) = (P^2/2 + pt^2) / (P^2 + pt^2)^(5/4)``, so it adds to the x3 row only.
 
+    Parameters
+    ----------
+    x1, x2, x3, x4 : float or ndarray
+        State components at step k.
+    omega : float or ndarray
+        Pump speed omega_p,k [rad/s].
+    a1, a2, a3, Lt, QL0 : float or ndarray
+        Condition coefficients (Tables 6-2, 6-3).
+    Ko, pt : float or ndarray
+        Orifice leakage coefficient (0: eq. 6-5) and its transition pressure.
+    Dp, A, M, V0, beta, T : float
+        Actuator constants (Table 6-1) and sample time.
+    scheme : int
+        0 = euler, 1 = implicit, 2 = substep (:data:`SCHEMES`).
+    n_sub : int
+        Sub-steps for scheme 2.
+
     Returns
     -------
     tuple
