@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from ._atomic import AtomicWriter, remove_stale_temps, temp_path_for
 from .defaults import DecisionRule, DiagnosisConfig, bank_parameters, resolve_noise
@@ -47,6 +48,7 @@ from .strategies import get_strategy
 
 __all__ = [
     "ChangeEvent",
+    "CheckEvent",
     "ConditionMonitor",
     "prepare_monitor",
     "read_head",
@@ -87,6 +89,162 @@ class ChangeEvent:
         if d["probability"] != d["probability"]:
             d["probability"] = None
         return d
+
+
+@dataclass(frozen=True)
+class CheckEvent:
+    """Start or end of a verdict of the checks: "unknown condition" (novelty) or a named sensor.
+
+    Attributes
+    ----------
+    t : float
+        Time of the first sample of the new state [s] (for an end: the first sample
+        without the verdict).
+    sample : int
+        Its 0-based index in the stream.
+    kind : {'unknown', 'sensor'}
+        The novelty test (no condition of the bank fits) or the sensor-fault tests.
+    state : {'start', 'end'}
+    sensor : str
+        The named sensor (``kind='sensor'``), ``""`` otherwise.
+    test : str
+        What the sensor-fault tests saw at the start (``inconsistent with p_a - p_b``,
+        ``stuck``, ``noise``, ``glitch``, ``dropout``, ``off the charge pressure``);
+        ``""`` for the novelty test and for ends.
+    since : float
+        For an end: the time the verdict started [s] (NaN for a start).
+    """
+
+    t: float
+    sample: int
+    kind: str
+    state: str
+    sensor: str = ""
+    test: str = ""
+    since: float = float("nan")
+
+    def message(self) -> str:
+        """One line for the console, e.g. ``unknown condition from t=1.2345 s``."""
+        what = "unknown condition" if self.kind == "unknown" else f"sensor {self.sensor}"
+        if self.state == "start":
+            return f"{what}{': ' + self.test if self.test else ''} from t={self.t:.4f} s"
+        return f"{what}: ended at t={self.t:.4f} s (from t={self.since:.4f} s)"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready: a NaN ``since`` becomes None), with ``event`` = ``'check'``."""
+        d = {"event": "check", **asdict(self)}
+        if d["since"] != d["since"]:
+            d["since"] = None
+        return d
+
+
+#: What the sensor-fault tests saw, by test-name prefix (the ``test`` of a :class:`CheckEvent`).
+_TEST_WORDS = (("dropout_", "dropout"), ("stuck_", "stuck"), ("consistency", "inconsistent with p_a - p_b"),
+               ("floor_", "off the charge pressure"), ("glitch", "glitch"), ("noise_", "noise"))  # fmt: skip
+
+
+class _Checks:
+    """The sensor-fault and novelty tests of a stream, with their start/end events (carried state)."""
+
+    def __init__(self, novelty: Any, isolation: Any, drop: bool, keep_consistency: bool):
+        from .isolation import StreamingIsolation
+        from .novelty import StreamingNovelty
+
+        self.novelty = None if novelty is None else StreamingNovelty(novelty)
+        self.isolation = None if isolation is None else StreamingIsolation(isolation)
+        self.drop = bool(drop)
+        self.keep_consistency = keep_consistency
+        self.unknown_on: float | None = None
+        self.sensor_on: tuple[str, float] | None = None
+        self.unknown_samples = 0
+        self.sensor_samples: dict[str, int] = {}
+        self.n_unknown_events = 0
+        self.n_sensor_events = 0
+
+    def before(self, chunk: pd.DataFrame) -> tuple[pd.DataFrame, Any]:
+        """The sensor-fault tests of the chunk; the chunk with flagged samples dropped (``drop``)."""
+        if self.isolation is None:
+            return chunk, None
+        from .isolation import drop_flagged
+
+        iso = self.isolation.process(chunk)
+        return (drop_flagged(chunk, iso) if self.drop else chunk), iso
+
+    def after(
+        self, res: Any, iso: Any, first_sample: int, omega_cmd: NDArray[np.float64]
+    ) -> tuple[Any, NDArray[np.str_] | None, list[CheckEvent]]:
+        """The chunk's result with the verdicts applied, the named sensors, and the events."""
+        import dataclasses
+
+        from .novelty import apply_checks
+
+        unknown = None
+        if self.novelty is not None:
+            unknown = self.novelty.unknown(res.nis, res.smoothed_probabilities, omega_cmd)
+        names = None if iso is None else np.asarray(iso.sensor_fault)
+        out = apply_checks(res, unknown, names, dropped=self.drop)
+        if not self.keep_consistency:
+            out = dataclasses.replace(out, nis=None, covariance=None)
+        t = np.asarray(res.t, dtype=float)
+        events: list[CheckEvent] = []
+        if unknown is not None:
+            self.unknown_samples += int(unknown.sum())
+            prev = self.unknown_on is not None
+            for k in np.flatnonzero(unknown != np.concatenate(([prev], unknown[:-1]))):
+                if unknown[k]:
+                    self.unknown_on = float(t[k])
+                    self.n_unknown_events += 1
+                    events.append(CheckEvent(float(t[k]), first_sample + int(k), "unknown", "start"))
+                else:
+                    events.append(CheckEvent(float(t[k]), first_sample + int(k), "unknown", "end",
+                                             since=float(self.unknown_on)))  # type: ignore[arg-type]  # fmt: skip
+                    self.unknown_on = None
+        if names is not None:
+            for name, c in zip(*np.unique(names[names != ""], return_counts=True), strict=True):
+                self.sensor_samples[str(name)] = self.sensor_samples.get(str(name), 0) + int(c)
+            cur = "" if self.sensor_on is None else self.sensor_on[0]
+            prev_names = np.concatenate(([cur], names[:-1]))
+            for k in np.flatnonzero(names != prev_names):
+                if self.sensor_on is not None:
+                    events.append(CheckEvent(float(t[k]), first_sample + int(k), "sensor", "end",
+                                             sensor=self.sensor_on[0], since=self.sensor_on[1]))  # fmt: skip
+                    self.sensor_on = None
+                if names[k] != "":
+                    self.sensor_on = (str(names[k]), float(t[k]))
+                    self.n_sensor_events += 1
+                    events.append(CheckEvent(float(t[k]), first_sample + int(k), "sensor", "start",
+                                             sensor=str(names[k]), test=_test_words(iso.tests, k, str(names[k]))))  # fmt: skip
+        return out, names, events
+
+    def summary(self, n_samples: int) -> dict[str, Any]:
+        """Counts of the checks that are on (the ``novelty`` / ``sensor_faults`` keys of the summary)."""
+        out: dict[str, Any] = {}
+        if self.novelty is not None:
+            out["novelty"] = {"unknown_samples": self.unknown_samples,
+                              "unknown_share": self.unknown_samples / n_samples if n_samples else 0.0,
+                              "events": self.n_unknown_events}  # fmt: skip
+        if self.isolation is not None:
+            total = sum(self.sensor_samples.values())
+            out["sensor_faults"] = {"samples": dict(self.sensor_samples),
+                                    "flagged_share": total / n_samples if n_samples else 0.0,
+                                    "events": self.n_sensor_events, "dropped": self.drop}  # fmt: skip
+        return out
+
+
+def _test_words(tests: pd.DataFrame, k: int, sensor: str) -> str:
+    """What the tests of ``sensor`` saw at row ``k`` (words of :data:`_TEST_WORDS`)."""
+    fired = [c for c in tests.columns if c != "t" and bool(tests[c].iloc[k]) and _test_sensor(c) in (sensor, "")]
+    for prefix, words in _TEST_WORDS:
+        if any(c.startswith(prefix) for c in fired):
+            return words
+    return "held after a test fired"
+
+
+def _test_sensor(test: str) -> str:
+    for s in ("delta_p", "p_a", "p_b", "position"):
+        if test.endswith("_" + s) or f"_{s}_" in test:
+            return s
+    return {"consistency": "delta_p", "glitch": "position"}.get(test, "")
 
 
 class ConditionMonitor:
@@ -139,6 +297,18 @@ class ConditionMonitor:
         The decision rule (:mod:`ehafdd.decision`), replacing ``hysteresis`` and ``hold``.
     levels : bool
         Also decide ``leakage_level`` and ``friction_level``.
+    novelty : NoveltyConfig, optional
+        The windowed-NIS novelty test (:class:`ehafdd.novelty.StreamingNovelty`): decision
+        -1 and levels -1 where no condition of the bank fits, :class:`CheckEvent` starts and
+        ends in :attr:`check_events`.  The NIS is computed for it; the ``var_`` / ``nis_``
+        columns appear only with ``consistency``.
+    isolation : IsolationConfig, optional
+        The sensor-fault tests (:class:`ehafdd.isolation.StreamingIsolation`): a
+        ``sensor_fault`` column, decision -1 where a sensor is named (unless
+        ``drop_flagged``), events in :attr:`check_events`.
+    drop_flagged : bool
+        Drop the flagged sensors' samples before the bank (:func:`ehafdd.isolation.drop_flagged`;
+        needs ``isolation`` and ``missing='predict'``).
 
     See Also
     --------
@@ -165,6 +335,9 @@ class ConditionMonitor:
         thresholds: Mapping[str, float] | None = None,
         rule: DecisionRule | None = None,
         levels: bool = False,
+        novelty: Any = None,
+        isolation: Any = None,
+        drop_flagged: bool = False,
     ):
         from .measurements import DEFAULT_CUTOFF_HZ
         from .params import default_params
@@ -177,7 +350,15 @@ class ConditionMonitor:
             raise EhafddError(f"--hold must be >= 0, got {hold}")
         if missing not in MISSING:
             raise EhafddError(f"--missing must be one of {', '.join(MISSING)}, got {missing!r}")
+        if drop_flagged and (isolation is None or missing != "predict"):
+            raise EhafddError("dropping flagged sensors needs the sensor-fault tests and missing='predict'")
         self.missing = missing
+        self._checks = None if novelty is None and isolation is None else _Checks(novelty, isolation, drop_flagged,
+                                                                                  consistency)  # fmt: skip
+        #: Check events (novelty, named sensors) of the last processed chunk.
+        self.check_events: list[CheckEvent] = []
+        self._last_out: int | None = None
+        consistency = consistency or novelty is not None
         p = default_params() if params is None else params
         cut = DEFAULT_CUTOFF_HZ if cutoff_hz is None else float(cutoff_hz)
         opts = get_strategy(strategy).options(saturation=saturation, psi_shape=psi_shape)
@@ -208,7 +389,11 @@ class ConditionMonitor:
     @property
     def decision(self) -> int | None:
         """Currently decided condition number (None before the first sample; -1: unknown or lost likelihood)."""
-        return self.runner.decision
+        return self.runner.decision if self._checks is None else self._last_out
+
+    def check_summary(self) -> dict[str, Any]:
+        """Counts of the checks that are on: ``novelty`` and ``sensor_faults`` objects (empty when off)."""
+        return {} if self._checks is None else self._checks.summary(self.n_samples)
 
     def process(self, chunk: pd.DataFrame) -> tuple[list[ChangeEvent], pd.DataFrame]:
         """Diagnose the next validated chunk.
@@ -238,8 +423,16 @@ class ConditionMonitor:
                     f"{int(bad.sum())} missing measurement(s), first at stream sample "
                     f"{self.n_samples + int(np.argmax(bad))}; use missing='predict' (--missing predict) to mask them"
                 )
-        d0 = self.runner.decision
+        d0 = self.decision
+        iso = None
+        if self._checks is not None:
+            chunk, iso = self._checks.before(chunk)
         res = self.runner.process(chunk)
+        names = None
+        if self._checks is not None:
+            om = chunk["omega_cmd"].to_numpy(dtype=float)
+            res, names, self.check_events = self._checks.after(res, iso, self.n_samples, om)
+            self._last_out = int(res.decision[-1])
         dec = res.decision
         prev = np.concatenate(([DECISION_NONE if d0 is None else d0], dec[:-1]))
         col = {int(c): j for j, c in enumerate(self.modes)}
@@ -260,6 +453,8 @@ class ConditionMonitor:
         self.n_samples += n
         keep = slice(first, None, self.decimate) if self.decimate > 1 else slice(None)
         table = res.rows(keep).to_pandas()
+        if names is not None:
+            table["sensor_fault"] = pd.array(names[keep].astype(str), dtype="string")
         if self.severity is not None:
             sev, self.prognosis_events = self.severity.update(
                 chunk["t"].to_numpy(dtype=float),
@@ -362,6 +557,10 @@ def prepare_monitor(
             it = itertools.chain([first], it)
             stop = float(first["t"].iloc[0]) + config.r_window_s
         head, it = read_head(it, stop)
+    if head is not None and options.get("drop_flagged") and options.get("isolation") is not None:
+        from .isolation import drop_flagged, isolate_sensor_faults
+
+        head = drop_flagged(head, isolate_sensor_faults(head, options["isolation"]))  # as the batch diagnose
     pr, warnings = resolve_noise(config, p, head, r_log)
     mon = ConditionMonitor(config.strategy, params=pr, filtered=config.filtered, cutoff_hz=config.cutoff_hz,
                            interacting=config.interacting, rule=config.rule, levels=config.levels,
@@ -504,6 +703,10 @@ class MonitorSummary:
         Prognosis events reported (with severity on).
     severity : dict
         Last severity estimates (``leakage_pct``, ..., with severity on).
+    checks : dict
+        :meth:`ConditionMonitor.check_summary`: ``novelty`` (unknown_samples,
+        unknown_share, events) and ``sensor_faults`` (samples per sensor, flagged_share,
+        events, dropped), each with its check on.
     """
 
     samples: int
@@ -518,13 +721,16 @@ class MonitorSummary:
     reason: str = ""
     prognosis_events: int = 0
     severity: dict[str, float] = field(default_factory=dict)
+    checks: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict (JSON-ready); ``prognosis_events`` and ``severity`` only with severity on."""
+        """Plain dict (JSON-ready); ``prognosis_events`` and ``severity`` only with severity on; the
+        ``novelty`` and ``sensor_faults`` objects of :attr:`checks` only with those checks on."""
         d = asdict(self)
         if not self.severity:
             d.pop("severity")
             d.pop("prognosis_events")
+        d.update(d.pop("checks"))
         return d
 
 
@@ -538,6 +744,7 @@ def run_monitor(
     row_group_rows: int = 65_536,
     on_result: Callable[[pd.DataFrame, pd.DataFrame, list[ChangeEvent]], None] | None = None,
     on_prognosis: Callable[[PrognosisEvent], None] | None = None,
+    on_check: Callable[[CheckEvent], None] | None = None,
 ) -> MonitorSummary:
     """Feed ``chunks`` through ``monitor``; report events; write decimated output atomically.
 
@@ -563,6 +770,8 @@ def run_monitor(
         page's :meth:`ehafdd.live.LivePublisher.publish`); it must not block.
     on_prognosis : callable, optional
         Called with each prognosis event (monitor built with ``severity=True``).
+    on_check : callable, optional
+        Called with each :class:`CheckEvent` (monitor built with ``novelty`` or ``isolation``).
 
     Raises
     ------
@@ -601,6 +810,9 @@ def run_monitor(
                     n_events += 1
                     if on_event is not None:
                         on_event(ev)
+                if on_check is not None:
+                    for ce in monitor.check_events:
+                        on_check(ce)
                 for pe in monitor.prognosis_events:
                     n_prognosis += 1
                     if on_prognosis is not None:
@@ -639,4 +851,5 @@ def run_monitor(
         reason=reason,
         prognosis_events=n_prognosis,
         severity=last_severity,
+        checks=monitor.check_summary(),
     )

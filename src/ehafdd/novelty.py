@@ -56,6 +56,10 @@ __all__ = [
     "load_detector_settings",
     "detector_settings_to_toml",
     "StreamingNovelty",
+    "PRODUCT_SETTINGS_FILE",
+    "config_key",
+    "apply_checks",
+    "samples_since_step",
 ]
 
 
@@ -76,12 +80,23 @@ class NoveltyConfig:
         threshold's origin; :func:`calibrate_threshold` / :func:`chi2_threshold`).
     source : str
         ``"calibrated"`` (empirical quantile on development runs) or ``"chi2"`` (raw band).
+    settle : int
+        No verdict for this many samples after the start of the run and after each
+        command step (0: always a verdict).  The thresholds are quantiles over steady
+        operation; right after a step of the pump-speed command the lumped model of the
+        bank lags the plant's transient, and the filters start from their initial state.
+    step_rad_s : float
+        A change of the pump-speed command from one sample to the next larger than this is
+        a step [rad/s] (a 150 rad/s, 1 Hz sine changes by under 0.1 rad/s per sample at
+        10 kHz).
     """
 
     threshold: float | tuple[float, ...]
     window: int = 200
     false_alarm: float = 0.005
     source: str = "calibrated"
+    settle: int = 0
+    step_rad_s: float = 1.0
 
     def __post_init__(self) -> None:
         thr = np.atleast_1d(np.asarray(self.threshold, dtype=float))
@@ -95,6 +110,42 @@ class NoveltyConfig:
             raise ParameterError(f"novelty false_alarm must be in (0, 1), got {self.false_alarm!r}")
         if self.source not in ("calibrated", "chi2"):
             raise ParameterError(f"novelty source must be 'calibrated' or 'chi2', got {self.source!r}")
+        if isinstance(self.settle, bool) or not isinstance(self.settle, int) or self.settle < 0:
+            raise ParameterError(f"novelty settle must be an integer >= 0, got {self.settle!r}")
+        if isinstance(self.step_rad_s, bool) or not (np.isfinite(self.step_rad_s) and self.step_rad_s > 0):
+            raise ParameterError(f"novelty step_rad_s must be a finite number > 0, got {self.step_rad_s!r}")
+
+
+def samples_since_step(
+    omega_cmd: ArrayLike, step_rad_s: float, previous: float | None = None, age: int | None = None
+) -> NDArray[np.int64]:
+    """Samples since the last step of the pump-speed command (0 on a step sample and on the first sample of a run).
+
+    Parameters
+    ----------
+    omega_cmd : array_like, shape (T,)
+        Pump-speed command [rad/s].
+    step_rad_s : float
+        A sample-to-sample change larger than this is a step [rad/s].
+    previous : float, optional
+        The command of the sample before (a stream's previous chunk); None: the run starts here.
+    age : int, optional
+        The count of that previous sample (with ``previous``).
+
+    Returns
+    -------
+    ndarray of int64, shape (T,)
+    """
+    om = np.asarray(omega_cmd, dtype=float)
+    n = om.shape[0]
+    if previous is None:
+        jump = np.concatenate([[np.inf], np.abs(np.diff(om))]) if n else np.empty(0)
+    else:
+        jump = np.abs(np.diff(np.concatenate([[float(previous)], om])))
+    idx = np.arange(n)
+    last = np.maximum.accumulate(np.where(jump > step_rad_s, idx, -1)) if n else np.empty(0, dtype=np.int64)
+    before = (0 if age is None else int(age) + 1) + idx
+    return np.where(last >= 0, idx - last, before).astype(np.int64)  # type: ignore[no-any-return]
 
 
 def best_filter_nis(nis: ArrayLike, probabilities: ArrayLike) -> NDArray[np.float64]:
@@ -323,7 +374,7 @@ class NoveltyResult:
         return fig
 
 
-def detect_novelty(result: Any, config: NoveltyConfig) -> NoveltyResult:
+def detect_novelty(result: Any, config: NoveltyConfig, omega_cmd: ArrayLike | None = None) -> NoveltyResult:
     """Flag samples where no filter of the bank fits (decision -1).
 
     Parameters
@@ -331,6 +382,8 @@ def detect_novelty(result: Any, config: NoveltyConfig) -> NoveltyResult:
     result : DiagnosisResult
         A diagnosis run with ``consistency=True`` (it carries the per-mode NIS).
     config : NoveltyConfig
+    omega_cmd : array_like, shape (T,), optional
+        The run's pump-speed command [rad/s]; needed when ``config.settle`` > 0.
 
     Returns
     -------
@@ -349,6 +402,13 @@ def detect_novelty(result: Any, config: NoveltyConfig) -> NoveltyResult:
     else:
         thr = np.full(stat.shape, float(config.threshold))
     unknown = np.isfinite(stat) & (stat > thr)
+    if config.settle > 0:
+        if omega_cmd is None:
+            raise ParameterError("novelty: settle > 0 needs the pump-speed command (omega_cmd)")
+        om = np.asarray(omega_cmd, dtype=float)
+        if om.shape != stat.shape:
+            raise ParameterError(f"novelty: omega_cmd has {om.shape[0]} samples, the diagnosis {stat.shape[0]}")
+        unknown &= samples_since_step(om, config.step_rad_s) >= config.settle
     dec = np.where(unknown, DECISION_UNKNOWN, np.asarray(result.decision)).astype(np.int64)
     return NoveltyResult(
         t=np.asarray(result.t, dtype=float), statistic=stat, unknown=unknown, decision=dec, config=config
@@ -524,13 +584,53 @@ class DetectorSettings:
 
 
 _SETTINGS_FILE = "fault_detectors.toml"
+#: The packaged settings of the product configuration (:data:`ehafdd.defaults.PRODUCT`).
+PRODUCT_SETTINGS_FILE = "fault_detectors_product.toml"
 
 
-def load_detector_settings(strategy: str, filtered: bool, path: Any = None) -> DetectorSettings:
+def _toml_value(v: Any) -> str:
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)  # a TOML basic string
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(float(v))
+
+
+def config_key(config: Any) -> dict[str, Any]:
+    """The fields of a diagnosis configuration that the novelty thresholds depend on.
+
+    The window-mean NIS of the most probable filter depends on the bank (strategy,
+    mixing, parameter set), the measurement path (filtering, causal or zero-phase,
+    cut-off) and R (its source and window); not on the decision rule or the level
+    columns, which act after the probabilities.
+
+    Parameters
+    ----------
+    config : DiagnosisConfig
+
+    Returns
+    -------
+    dict
+        The ``[config]`` table of a settings file.
+    """
+    # every field but the name and what acts after the probabilities: a field added to the
+    # configuration later enters the key, so thresholds calibrated before it no longer match
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in config.to_dict().items()
+            if k not in ("name", "rule", "levels") and v is not None}  # fmt: skip
+
+
+def load_detector_settings(strategy: str, filtered: bool, path: Any = None, config: Any = None) -> DetectorSettings:
     """The calibrated novelty and isolation settings for a strategy (packaged file by default).
 
-    The packaged file ``ehafdd/data/fault_detectors.toml`` is written by
-    ``ehafdd evaluate faults --write-settings`` from development seeds only.
+    The packaged files are written by ``ehafdd evaluate faults --write-settings`` from
+    development seeds only: ``ehafdd/data/fault_detectors.toml`` for
+    :func:`ehafdd.imm.diagnose` with its defaults (interacting bank, thesis parameters, R of
+    the parameter file), ``ehafdd/data/fault_detectors_product.toml`` for the product
+    configuration (:data:`ehafdd.defaults.PRODUCT`).
 
     Parameters
     ----------
@@ -540,11 +640,17 @@ def load_detector_settings(strategy: str, filtered: bool, path: Any = None) -> D
         Whether the diagnosis low-passes the measurements.
     path : str or Path, optional
         A settings file of the same layout instead of the packaged one.
+    config : DiagnosisConfig, optional
+        The configuration the diagnosis runs (``ehafdd diagnose``, ``ehafdd monitor``): the
+        novelty thresholds are taken only when the file's ``[config]`` table was
+        calibrated for the same bank (:func:`config_key`); the packaged file is then the
+        product one.
 
     Returns
     -------
     DetectorSettings
-        ``novelty`` is None when the file holds no thresholds for this strategy and path.
+        ``novelty`` is None when the file holds no thresholds for this strategy, path and
+        configuration.
     """
     import tomllib
     from importlib import resources
@@ -553,8 +659,9 @@ def load_detector_settings(strategy: str, filtered: bool, path: Any = None) -> D
     from .isolation import IsolationConfig
 
     if path is None:
-        text = resources.files("ehafdd").joinpath("data", _SETTINGS_FILE).read_text(encoding="utf-8")
-        src = f"<packaged {_SETTINGS_FILE}>"
+        name = _SETTINGS_FILE if config is None else PRODUCT_SETTINGS_FILE
+        text = resources.files("ehafdd").joinpath("data", name).read_text(encoding="utf-8")
+        src = f"<packaged {name}>"
     else:
         try:
             text = Path(path).read_text(encoding="utf-8")
@@ -577,6 +684,11 @@ def load_detector_settings(strategy: str, filtered: bool, path: Any = None) -> D
         raise ParameterError(f"{src}: isolation: {exc}") from None
     path_key = "filtered" if filtered else "unfiltered"
     nov = data.get("novelty", {}).get(str(strategy), {}).get(path_key)
+    made_for = data.get("config")
+    if config is not None and (not isinstance(made_for, dict) or made_for != config_key(config)):
+        nov = None  # thresholds of another bank, measurement path or R
+    elif config is None and made_for is not None:
+        nov = None  # thresholds of a configuration, not of the diagnose defaults
     ncfg = None
     if nov is not None:
         try:
@@ -585,13 +697,15 @@ def load_detector_settings(strategy: str, filtered: bool, path: Any = None) -> D
                 window=int(nov.get("window", 200)),
                 false_alarm=float(nov.get("false_alarm", 0.005)),
                 source="calibrated",
+                settle=int(nov.get("settle", 0)),
+                step_rad_s=float(nov.get("step_rad_s", 1.0)),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ParameterError(f"{src}: novelty.{strategy}.{path_key}: {exc}") from None
     return DetectorSettings(strategy=str(strategy), filtered=bool(filtered), novelty=ncfg, isolation=icfg, source=src)
 
 
-def detector_settings_to_toml(settings: Sequence[DetectorSettings], header: str = "") -> str:
+def detector_settings_to_toml(settings: Sequence[DetectorSettings], header: str = "", config: Any = None) -> str:
     """TOML text of detector settings (the layout :func:`load_detector_settings` reads).
 
     Parameters
@@ -600,6 +714,9 @@ def detector_settings_to_toml(settings: Sequence[DetectorSettings], header: str 
         One entry per strategy and path; the isolation thresholds of the first are written.
     header : str
         Comment lines to put first (provenance: seeds, date, command).
+    config : DiagnosisConfig, optional
+        The configuration the novelty thresholds were calibrated for (written as the
+        ``[config]`` table, :func:`config_key`).
 
     Returns
     -------
@@ -608,6 +725,11 @@ def detector_settings_to_toml(settings: Sequence[DetectorSettings], header: str 
     if not settings:
         raise ParameterError("detector_settings_to_toml: nothing to write")
     lines = [f"# {h}" for h in header.splitlines()] if header else []
+    if config is not None:
+        lines.append("[config]")
+        for k, v in config_key(config).items():
+            lines.append(f"{k} = {_toml_value(v)}")
+        lines.append("")
     iso = settings[0].isolation
     lines += [
         "[isolation]",
@@ -626,6 +748,10 @@ def detector_settings_to_toml(settings: Sequence[DetectorSettings], header: str 
             f'[novelty."{st.strategy}".{"filtered" if st.filtered else "unfiltered"}]',
             f"window = {st.novelty.window}",
             f"false_alarm = {st.novelty.false_alarm!r}",
+        ]
+        if st.novelty.settle:
+            lines += [f"settle = {st.novelty.settle}", f"step_rad_s = {float(st.novelty.step_rad_s)!r}"]
+        lines += [
             "threshold = [" + ", ".join(repr(float(v)) for v in thr) + "]",
         ]
     return "\n".join(lines) + "\n"
@@ -670,9 +796,9 @@ class CheckedDiagnosis:
         return float(np.mean(self.unknown)) if self.decision.size else 0.0
 
     def to_pandas(self) -> Any:
-        """The diagnosis table with ``decision`` replaced and a ``sensor_fault`` column."""
-        df = self.diagnosis.to_pandas()
-        df["decision"] = self.decision
+        """The diagnosis table with the checks applied (:func:`apply_checks`) and a ``sensor_fault`` column."""
+        unknown = None if self.novelty is None else self.novelty.unknown
+        df = apply_checks(self.diagnosis, unknown, self.sensor_fault, self.dropped).to_pandas()
         df["sensor_fault"] = self.sensor_fault.astype(object)
         return df
 
@@ -695,12 +821,62 @@ class CheckedDiagnosis:
         raise ParameterError("nothing to plot: novelty and isolation were both off")
 
 
+def apply_checks(
+    result: Any, unknown: ArrayLike | None = None, sensor_fault: ArrayLike | None = None, dropped: bool = False
+) -> Any:
+    """The diagnosis with the checks' verdicts in its decision and level columns.
+
+    Where the novelty test fires (``unknown``), and where a sensor is named unless its
+    samples were dropped before the diagnosis, the decision becomes -1 ("unknown": no
+    condition of the bank fits these measurements) and ``leakage_level`` /
+    ``friction_level`` become -1 (undetermined: they are marginals of the same bank's
+    probabilities, so they are no more trustworthy than its decision).  The
+    probabilities and estimates are left as the bank computed them.
+
+    Parameters
+    ----------
+    result : DiagnosisResult
+        The bank's diagnosis (a whole run or one chunk).
+    unknown : array_like of bool, shape (T,), optional
+        Samples the novelty test flagged.
+    sensor_fault : array_like of str, shape (T,), optional
+        Named sensor per sample (``""``: none).
+    dropped : bool
+        The named sensors' samples were dropped before the diagnosis (their decisions stand).
+
+    Returns
+    -------
+    DiagnosisResult
+    """
+    import dataclasses
+
+    n = int(np.asarray(result.decision).shape[0])
+    flag = np.zeros(n, dtype=bool)
+    if unknown is not None:
+        flag |= np.asarray(unknown, dtype=bool)
+    if sensor_fault is not None and not dropped:
+        flag |= np.asarray(sensor_fault) != ""
+    if not flag.any():
+        return result
+    dec = np.asarray(result.decision, dtype=np.int64).copy()
+    dec[flag] = DECISION_UNKNOWN
+    changes: dict[str, Any] = {"decision": dec}
+    for name in ("leakage_level", "friction_level"):
+        lv = getattr(result, name, None)
+        if lv is not None:
+            lv = np.asarray(lv).copy()
+            lv[flag] = -1
+            changes[name] = lv
+    return dataclasses.replace(result, **changes)
+
+
 def check_diagnosis(
     run_df: Any,
     strategy: str,
     novelty: NoveltyConfig | None = None,
     isolation: Any = None,
     drop: bool = False,
+    config: Any = None,
     **diagnose_kw: Any,
 ) -> CheckedDiagnosis:
     """Diagnose a log with the sensor-fault tests and the novelty test.
@@ -723,16 +899,23 @@ def check_diagnosis(
         Calibrated sensor-fault tests (None: none).
     drop : bool
         Diagnose on without the flagged sensors (needs ``isolation``).
+    config : DiagnosisConfig, optional
+        Run :func:`ehafdd.imm.diagnose_with` with this configuration (e.g.
+        :data:`ehafdd.defaults.PRODUCT`; ``strategy`` must be its strategy) instead of
+        :func:`ehafdd.imm.diagnose` with ``diagnose_kw``.
     **diagnose_kw
-        Further arguments of :func:`ehafdd.imm.diagnose` (``filtered``, ``missing``, ...).
+        Further arguments of :func:`ehafdd.imm.diagnose` (``filtered``, ``missing``, ...),
+        or of :func:`ehafdd.imm.diagnose_with` with ``config``.
 
     Returns
     -------
     CheckedDiagnosis
     """
-    from .imm import diagnose
+    from .imm import diagnose, diagnose_with
     from .isolation import drop_flagged, isolate_sensor_faults
 
+    if config is not None and config.strategy != strategy:
+        raise ParameterError(f"check_diagnosis: strategy {strategy!r} is not the configuration's {config.strategy!r}")
     iso = isolate_sensor_faults(run_df, isolation) if isolation is not None else None
     log = run_df
     if drop:
@@ -742,17 +925,25 @@ def check_diagnosis(
         diagnose_kw["missing"] = "predict"
     if novelty is not None:
         diagnose_kw["consistency"] = True
-    d = diagnose(log, strategy, **diagnose_kw)
-    nov = detect_novelty(d, novelty) if novelty is not None else None
-    dec = np.asarray(nov.decision if nov is not None else d.decision, dtype=np.int64).copy()
-    n = dec.shape[0]
+    if config is not None:
+        import warnings
+
+        from .errors import EhafddWarning
+
+        with warnings.catch_warnings():  # the R-window notes are the caller's business
+            warnings.simplefilter("ignore", EhafddWarning)
+            d = diagnose_with(log, config, **diagnose_kw)
+    else:
+        d = diagnose(log, strategy, **diagnose_kw)
+    nov = detect_novelty(d, novelty, log["omega_cmd"].to_numpy(dtype=float)) if novelty is not None else None
+    n = int(np.asarray(d.decision).shape[0])
     names = np.full(n, "", dtype="<U8")
     if iso is not None:
         if iso.sensor_fault.shape[0] != n:  # pragma: no cover - the diagnosis keeps every sample
             raise ParameterError("isolation and diagnosis disagree on the number of samples")
         names = iso.sensor_fault
-        if not drop:
-            dec[names != ""] = DECISION_UNKNOWN
+    checked = apply_checks(d, None if nov is None else nov.unknown, names, dropped=drop)
+    dec = np.asarray(checked.decision, dtype=np.int64)
     return CheckedDiagnosis(diagnosis=d, novelty=nov, isolation=iso, decision=dec, sensor_fault=names, dropped=drop)
 
 
@@ -770,8 +961,12 @@ class StreamingNovelty:
     def __init__(self, config: NoveltyConfig):
         self.config = config
         self._tail = np.empty(0)
+        self._omega: float | None = None
+        self._age: int | None = None
 
-    def process(self, nis: ArrayLike, probabilities: ArrayLike, decision: ArrayLike) -> NDArray[np.int64]:
+    def process(
+        self, nis: ArrayLike, probabilities: ArrayLike, decision: ArrayLike, omega_cmd: ArrayLike | None = None
+    ) -> NDArray[np.int64]:
         """Decisions of the next chunk with -1 where no condition fits.
 
         Parameters
@@ -782,10 +977,33 @@ class StreamingNovelty:
             Smoothed mode probabilities of the chunk.
         decision : array_like, shape (T,)
             The chunk's decisions.
+        omega_cmd : array_like, shape (T,), optional
+            The chunk's pump-speed command (needed when ``config.settle`` > 0).
 
         Returns
         -------
         ndarray of int64, shape (T,)
+        """
+        unknown = self.unknown(nis, probabilities, omega_cmd)
+        return np.where(unknown, DECISION_UNKNOWN, np.asarray(decision)).astype(np.int64)
+
+    def unknown(
+        self, nis: ArrayLike, probabilities: ArrayLike, omega_cmd: ArrayLike | None = None
+    ) -> NDArray[np.bool_]:
+        """Samples of the next chunk where no condition fits (:attr:`NoveltyResult.unknown`).
+
+        Parameters
+        ----------
+        nis : array_like, shape (T, n)
+            Per-mode NIS of the chunk.
+        probabilities : array_like, shape (T, n)
+            Smoothed mode probabilities of the chunk.
+        omega_cmd : array_like, shape (T,), optional
+            The chunk's pump-speed command (needed when ``config.settle`` > 0).
+
+        Returns
+        -------
+        ndarray of bool, shape (T,)
         """
         p = np.asarray(probabilities, dtype=float)
         best = best_filter_nis(nis, p)
@@ -799,4 +1017,12 @@ class StreamingNovelty:
         else:
             thr = np.full(stat.shape, float(self.config.threshold))
         unknown = np.isfinite(stat) & (stat > thr)
-        return np.where(unknown, DECISION_UNKNOWN, np.asarray(decision)).astype(np.int64)
+        if self.config.settle > 0:
+            if omega_cmd is None:
+                raise ParameterError("novelty: settle > 0 needs the pump-speed command (omega_cmd)")
+            om = np.asarray(omega_cmd, dtype=float)
+            age = samples_since_step(om, self.config.step_rad_s, self._omega, self._age)
+            if om.shape[0]:
+                self._omega, self._age = float(om[-1]), int(age[-1])
+            unknown &= age >= self.config.settle
+        return np.asarray(unknown)

@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..decision import UNKNOWN
 from ..errors import EhafddError
 from ..schema import DIAGNOSE_SCHEMA, EXIT_UNTRUSTWORTHY
 from ..strategies import get_strategy
@@ -38,6 +37,9 @@ MAX_SAMPLES = 1_000_000
 #: The same with ``--consistency`` (about 1.1 kB per sample).
 MAX_SAMPLES_CONSISTENCY = 600_000
 
+#: What the novelty test costs (measured by ``ehafdd bench``; the reason it is off by default).
+NOVELTY_COST = "it costs about 45 %% more time"
+
 EXAMPLES = """\
   ehafdd diagnose run.parquet --out probs.parquet --json          # the product configuration
   ehafdd diagnose run.parquet --thesis --out probs.parquet        # the settings of 'ehafdd reproduce'
@@ -45,6 +47,7 @@ EXAMPLES = """\
   ehafdd diagnose run.parquet --r-source calibration.parquet --out probs.parquet   # R from a calibration log
   ehafdd diagnose run.parquet --r-source thesis --no-filtered --hold 0 --out probs.csv
   ehafdd diagnose run.parquet --consistency --json --out probs.parquet
+  ehafdd diagnose run.parquet --novelty --sensor-check --json --out probs.parquet   # unknown conditions, sensors
   ehafdd diagnose rig.csv --columns t=time,position_m=x_enc[mm] --units delta_p_pa=bar \\
       --resample 10khz --missing predict --out probs.parquet
 """
@@ -103,6 +106,12 @@ def register(sub: Any) -> None:
                    "a faulty sensor ('' for none), decision -1 (unknown) where one is named; with --missing predict the "
                    "flagged samples are dropped (delta_p replaced by p_a - p_b where both ports are healthy) and the "
                    "diagnosis goes on with the others (default off: it costs about 25 %% more time)")  # fmt: skip
+    p.add_argument("--novelty", action=argparse.BooleanOptionalAction, default=False,
+                   help="the windowed-NIS novelty test (ehafdd.novelty; thresholds calibrated for the product "
+                   "configuration, so options that change the bank, the measurements or R are refused with it): "
+                   "decision -1 (unknown) and leakage_level / friction_level -1 (undetermined) where no condition "
+                   "of the bank fits the measurements; --json gets novelty (unknown_share of all samples, events) "
+                   f"(default off: {NOVELTY_COST})")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_params_option(p, BANK_PARAMS_HELP)
@@ -228,8 +237,10 @@ def run(args: argparse.Namespace) -> int:
     from ..imm import diagnose
 
     config, given = config_from_args(args)
+    novelty = _novelty_settings(config) if args.novelty else None
+    consistency = args.consistency or novelty is not None
     if args.max_samples is None:
-        args.max_samples = MAX_SAMPLES_CONSISTENCY if args.consistency else MAX_SAMPLES
+        args.max_samples = MAX_SAMPLES_CONSISTENCY if consistency else MAX_SAMPLES
     if args.max_samples < 1:
         raise EhafddError(f"--max-samples must be >= 1, got {args.max_samples}")
     _check_out(args)
@@ -261,10 +272,16 @@ def run(args: argparse.Namespace) -> int:
         psi_shape=args.psi_shape,
         progress=progress,
         missing=args.missing,
-        consistency=args.consistency,
+        consistency=consistency,
         rule=config.rule,
         levels=config.levels,
     )
+    nov = None
+    if novelty is not None:
+        from ..novelty import detect_novelty
+
+        nov = detect_novelty(res, novelty, df["omega_cmd"].to_numpy(dtype=float))
+    res = _checked(res, nov, iso, dropped=args.missing == "predict", consistency=args.consistency)
     table = res.to_pandas()
     sensor_summary = None
     if iso is not None:
@@ -280,6 +297,8 @@ def run(args: argparse.Namespace) -> int:
         out["severity"] = sev_summary
     if sensor_summary is not None:
         out["sensor_faults"] = sensor_summary
+    if nov is not None:
+        out["novelty"] = _novelty_summary(nov)
     if args.missing == "predict":
         out["missing_in_log"] = dict(df.attrs.get("missing", {}))
     if args.json:
@@ -293,6 +312,10 @@ def run(args: argparse.Namespace) -> int:
             per = ", ".join(f"{k} {v}" for k, v in m.items() if k != "predict_only")
             extra = f"; masked samples: {per}; prediction-only steps {m['predict_only']}"
         verdict = f"final mode {fm} ({names})" if res.status == "ok" else "no verdict"
+        if nov is not None:
+            extra += f"; unknown condition on {nov.unknown_share:.2%} of the samples ({len(nov.events())} interval(s))"
+        if sensor_summary is not None:
+            extra += f"; a sensor named on {sensor_summary['flagged_share']:.2%} of the samples"
         print(f"{config.strategy}: {res.n_samples} samples, {verdict}{extra}; wrote {args.out}")
         if sev_summary is not None:
             for q in ("leakage", "friction"):
@@ -305,23 +328,59 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sensor_check(df: pd.DataFrame) -> Any:
-    """Sensor-fault isolation of the log with the packaged thresholds (they do not depend on the strategy)."""
-    from ..isolation import isolate_sensor_faults
+def _sensor_settings() -> Any:
+    """The packaged thresholds of the sensor-fault tests (they do not depend on the strategy)."""
     from ..novelty import load_detector_settings
 
-    return isolate_sensor_faults(df, load_detector_settings("imm-svsf-vbl", True).isolation)
+    return load_detector_settings("imm-svsf-vbl", True).isolation
+
+
+def _sensor_check(df: pd.DataFrame) -> Any:
+    """Sensor-fault isolation of the log with the packaged thresholds."""
+    from ..isolation import isolate_sensor_faults
+
+    return isolate_sensor_faults(df, _sensor_settings())
+
+
+def _novelty_settings(config: Any) -> Any:
+    """The packaged novelty thresholds of ``config`` (a user error when none were calibrated for it)."""
+    from ..novelty import load_detector_settings
+
+    st = load_detector_settings(config.strategy, config.filtered, config=config)
+    if st.novelty is None:
+        raise EhafddError(
+            f"--novelty: no novelty thresholds are calibrated for this configuration ({config.describe()}); the "
+            "packaged ones are for the product configuration: drop the options that change the strategy, the bank, "
+            "the measurements or R (the decision options may stay)"
+        )
+    return st.novelty
+
+
+def _checked(res: Any, nov: Any, iso: Any, dropped: bool, consistency: bool) -> Any:
+    """The diagnosis with the verdicts of the checks applied (:func:`ehafdd.novelty.apply_checks`)."""
+    import dataclasses
+
+    from ..novelty import apply_checks
+
+    out = apply_checks(res, None if nov is None else nov.unknown, None if iso is None else iso.sensor_fault, dropped)
+    if nov is not None and not consistency:  # the NIS was computed for the test only
+        out = dataclasses.replace(out, nis=None, covariance=None)
+    return out
+
+
+def _novelty_summary(nov: Any) -> dict[str, Any]:
+    """The ``novelty`` object of ``--json``."""
+    cfg = nov.config
+    return {"unknown_samples": int(nov.unknown.sum()), "unknown_share": nov.unknown_share,
+            "events": [{"t_on": a, "t_off": b} for a, b in nov.events()], "window_samples": cfg.window,
+            "false_alarm": cfg.false_alarm}  # fmt: skip
 
 
 def _apply_sensor_check(table: pd.DataFrame, iso: Any, dropped: bool) -> dict[str, Any]:
-    """Add ``sensor_fault`` to ``table`` (in place; decision -1 where a sensor is named unless dropped)."""
+    """Add ``sensor_fault`` to ``table`` (in place; the decisions were set by :func:`_checked`)."""
     names = np.asarray(iso.sensor_fault, dtype=object)
     table["sensor_fault"] = pd.array(names.astype(str), dtype="string")
     flagged = names != ""
-    if not dropped and "decision" in table.columns:
-        dec = table["decision"].to_numpy(dtype=np.int64).copy()
-        dec[flagged] = UNKNOWN
-        table["decision"] = dec
     counts = {str(k): int(v) for k, v in zip(*np.unique(names[flagged].astype(str), return_counts=True), strict=True)}
     return {"flagged_share": float(np.mean(flagged)) if flagged.size else 0.0, "samples": counts, "dropped": dropped,
             "events": [{"t_on": float(a), "t_off": float(b), "sensor": str(c)} for a, b, c in iso.events()]}  # fmt: skip

@@ -115,6 +115,16 @@ def register(sub: Any) -> None:
     f.add_argument("--test-seeds", nargs="+", type=int, default=None, metavar="S",
                    help="scoring seeds (default 1000-1005)")  # fmt: skip
     f.add_argument("--faults", nargs="+", default=None, metavar="NAME", help="rows of the family (default all)")
+    f.add_argument("--product", action="store_true",
+                   help="calibrate and score for the product configuration of diagnose and monitor (its strategy, "
+                   "independent bank, plant-identified parameters, R by eq. 6-8 on each run's first second, causal "
+                   "filtered measurements) instead of the imm.diagnose defaults of --strategy")  # fmt: skip
+    f.add_argument("--novelty-margin", type=float, default=1.0, metavar="F",
+                   help="factor >= 1 on the calibrated per-mode novelty quantiles (default 1; the packaged product "
+                   "settings use 4, chosen by a leave-one-seed-out check on the development seeds)")  # fmt: skip
+    f.add_argument("--novelty-settle", type=float, default=0.0, metavar="S",
+                   help="no novelty verdict S seconds after the start and after each command step (default 0; the "
+                   "packaged product settings use 0.3, the settling time the scoring leaves out)")  # fmt: skip
     f.add_argument("--no-drop", action="store_true", help="do not diagnose on without the flagged sensors")
     f.add_argument("--packaged", action="store_true",
                    help="score the packaged detector settings instead of calibrating")  # fmt: skip
@@ -270,6 +280,14 @@ def faults(args: argparse.Namespace) -> int:
     from ..strategies import get_strategy
 
     get_strategy(args.strategy)
+    config = None
+    if args.product:
+        from ..defaults import PRODUCT
+
+        if args.strategy != PRODUCT.strategy or not args.filtered:
+            raise EhafddError(f"--product runs {PRODUCT.strategy} on filtered measurements; drop --strategy / "
+                              "--no-filtered")  # fmt: skip
+        config = PRODUCT
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise EhafddError(f"--out: not a folder: {out}")
@@ -283,22 +301,31 @@ def faults(args: argparse.Namespace) -> int:
     if set(dev) & set(test):
         raise EhafddError(f"--dev-seeds and --test-seeds overlap: {sorted(set(dev) & set(test))}")
     if args.packaged:
-        st = load_detector_settings(args.strategy, args.filtered)
+        st = load_detector_settings(args.strategy, args.filtered, config=config)
         if st.novelty is None:
             raise EhafddError(f"the packaged settings hold no novelty thresholds for {args.strategy} "
                               f"({'filtered' if args.filtered else 'unfiltered'})")  # fmt: skip
     else:
-        st = calibrate_detectors(args.strategy, args.filtered, dev, progress=say)
+        st = calibrate_detectors(args.strategy, args.filtered, dev, progress=say, config=config,
+                                 novelty_margin=args.novelty_margin, novelty_settle_s=args.novelty_settle)  # fmt: skip
     if args.write_settings:
-        head = (f"ehafdd evaluate faults --strategy {args.strategy} --write-settings: calibrated on development "
+        how = (
+            (" --product" if config is not None else "")
+            + (f" --novelty-margin {args.novelty_margin:g}" if args.novelty_margin != 1.0 else "")
+            + (f" --novelty-settle {args.novelty_settle:g}" if args.novelty_settle else "")
+        )
+        head = (f"ehafdd evaluate faults --strategy {args.strategy}{how} --write-settings: calibrated on development "
                 f"seeds {list(dev)} of the nine conditions")  # fmt: skip
-        write_text(args.write_settings, detector_settings_to_toml([st], head))
+        if config is not None:
+            head += f"\ndiagnosis: {config.describe()}"
+        write_text(args.write_settings, detector_settings_to_toml([st], head, config=config))
         say(f"wrote {args.write_settings}")
     if args.calibrate_only:
         return 0
-    sc = score_faults(st, test, args.faults, drop=not args.no_drop, progress=say)
+    sc = score_faults(st, test, args.faults, drop=not args.no_drop, progress=say, config=config)
     summ = {"schema": "ehafdd.evaluate-faults/1", "dev_seeds": list(dev), "test_seeds": list(test),
-            "drop": not args.no_drop, **sc.summary()}  # fmt: skip
+            "drop": not args.no_drop, "config": None if config is None else config.to_dict(),
+            **sc.summary()}  # fmt: skip
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         from .._json import dumps

@@ -110,6 +110,14 @@ def register(sub: Any) -> None:
     live.add_argument("--seed", type=int, default=0, metavar="N", help="with --scenario: sensor-noise seed (default 0)")
     add_config_options(p, zero_phase=False)
     add_severity_options(p)
+    p.add_argument("--novelty", action=argparse.BooleanOptionalAction, default=False,
+                   help="the windowed-NIS novelty test, as diagnose --novelty: decision -1 and levels -1 where no "
+                   "condition of the bank fits; 'unknown condition from t=...' and its end are printed, counts in the "
+                   "summary (default off: it costs about 45 %% more time)")  # fmt: skip
+    p.add_argument("--sensor-check", action=argparse.BooleanOptionalAction, default=False,
+                   help="the sensor-fault tests, as diagnose --sensor-check: a sensor_fault column, decision -1 where "
+                   "a sensor is named (with --missing predict its samples are dropped instead); 'sensor delta_p: ... "
+                   "from t=...' and its end are printed, counts in the summary (default off: about 25 %% more time)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="events as JSON lines, then a JSON summary line")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
     add_params_option(p, BANK_PARAMS_HELP)
@@ -161,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()  # the run's wall time includes reading the R window
     try:
         r_log = read_calibration_log(args, config, params)
+        checks = _check_options(args, config)
         monitor, chunks, warnings = prepare_monitor(
             config,
             chunks,
@@ -172,6 +181,7 @@ def run(args: argparse.Namespace) -> int:
             psi_shape=args.psi_shape,
             severity=args.severity,
             thresholds=severity_thresholds(args) if args.severity else None,
+            **checks,
         )
     except BaseException:
         if server is not None:
@@ -217,6 +227,13 @@ def run(args: argparse.Namespace) -> int:
             sys.stdout.write(f"t={ev.time_s:.4f} s  prognosis: {ev.message}\n")
         sys.stdout.flush()
 
+    def on_check(ev: Any) -> None:
+        if args.json:
+            sys.stdout.write(to_json(ev.to_dict(), indent=None) + "\n")
+        else:
+            sys.stdout.write(f"t={ev.t:.4f} s  {ev.message()}\n")
+        sys.stdout.flush()
+
     from tqdm import tqdm
 
     bar = tqdm(unit="sample", unit_scale=True, desc=config.strategy, file=sys.stderr, leave=False,
@@ -229,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
             summary = run_monitor(chunks, monitor, out=args.out, on_event=on_event, on_chunk=bar.update,
                                   finalize_on_interrupt=args.follow, row_group_rows=args.row_group,
                                   on_result=None if publisher is None else publisher.publish,
-                                  on_prognosis=on_prognosis)  # fmt: skip
+                                  on_prognosis=on_prognosis, on_check=on_check)  # fmt: skip
         finally:
             bar.close()
             if events_fh is not None:
@@ -275,6 +292,21 @@ def _report(args: argparse.Namespace, summary: Any, wall: float, config: dict[st
             )
             + "\n"
         )
+
+
+def _check_options(args: argparse.Namespace, config: Any) -> dict[str, Any]:
+    """The :class:`ehafdd.monitor.ConditionMonitor` options of ``--novelty`` and ``--sensor-check``."""
+    out: dict[str, Any] = {}
+    if args.novelty:
+        from .cmd_diagnose import _novelty_settings
+
+        out["novelty"] = _novelty_settings(config)
+    if args.sensor_check:
+        from .cmd_diagnose import _sensor_settings
+
+        out["isolation"] = _sensor_settings()
+        out["drop_flagged"] = args.missing == "predict"
+    return out
 
 
 def _check(args: argparse.Namespace, params: Any) -> int:

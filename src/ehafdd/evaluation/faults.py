@@ -264,6 +264,9 @@ def calibrate_detectors(
     window: int = 200,
     progress: Callable[[str], None] | None = None,
     diagnose_kw: Mapping[str, Any] | None = None,
+    config: Any = None,
+    novelty_margin: float = 1.0,
+    novelty_settle_s: float = 0.0,
 ) -> Any:
     """Novelty and isolation thresholds from nine-condition runs of development seeds.
 
@@ -284,6 +287,20 @@ def calibrate_detectors(
     diagnose_kw : mapping, optional
         Further arguments of :func:`ehafdd.imm.diagnose` (the bank, parameters, R, rule of
         the configuration the thresholds are for).
+    config : DiagnosisConfig, optional
+        Calibrate for this configuration (:func:`ehafdd.imm.diagnose_with`, e.g.
+        :data:`ehafdd.defaults.PRODUCT`: its bank, parameters, R from each run's first
+        second, measurement path); ``strategy`` and ``filtered`` must be its own.
+    novelty_margin : float
+        Factor >= 1 on the per-mode quantiles.  A quantile of ten runs holds its rate on
+        held-out runs only while the bank's misfit in the named conditions looks alike
+        from run to run; where a run can hold a misfit larger than every development
+        run's, the margin keeps such runs from being called unknown (chosen by a
+        leave-one-seed-out check on the development seeds, ``docs/sensor-faults.md``).
+    novelty_settle_s : float
+        No novelty verdict this long after the start and after each command step
+        (:attr:`ehafdd.novelty.NoveltyConfig.settle`) [s]; the thresholds are quantiles
+        over the steady samples, which leave out the same time.
 
     Returns
     -------
@@ -299,11 +316,15 @@ def calibrate_detectors(
         windowed_mean,
     )
 
+    _check_config(config, strategy, filtered)
     runs, stats, modes, masks = [], [], [], []
     n_modes = 9
     for seed in seeds:
         df = _simulate(nine_condition_scenario(seed), seed)
-        d = diagnose(df, strategy, filtered=filtered, consistency=True, **dict(diagnose_kw or {}))
+        if config is not None:
+            d = _diagnose_config(df, config, consistency=True, **dict(diagnose_kw or {}))
+        else:
+            d = diagnose(df, strategy, filtered=filtered, consistency=True, **dict(diagnose_kw or {}))
         assert d.nis is not None
         n_modes = d.nis.shape[1]
         fs = 1.0 / float(np.median(np.diff(df["t"].to_numpy())))
@@ -314,16 +335,44 @@ def calibrate_detectors(
         masks.append(steady)
         if progress is not None:
             progress(f"calibration run seed {seed}: {len(df)} samples")
-    thr = calibrate_mode_thresholds(stats, modes, n_modes, novelty_false_alarm, masks)
-    ncfg = NoveltyConfig(threshold=thr, window=window, false_alarm=novelty_false_alarm, source="calibrated")
+    if not (math.isfinite(novelty_margin) and novelty_margin >= 1.0):
+        raise ParameterError(f"novelty_margin must be a finite number >= 1, got {novelty_margin!r}")
+    thr = tuple(float(novelty_margin) * v for v in
+                calibrate_mode_thresholds(stats, modes, n_modes, novelty_false_alarm, masks))  # fmt: skip
+    fs0 = 1.0 / float(np.median(np.diff(runs[0]["t"].to_numpy()))) if runs else 1e4
+    settle = int(round(float(novelty_settle_s) * fs0))
+    ncfg = NoveltyConfig(threshold=thr, window=window, false_alarm=novelty_false_alarm, source="calibrated",
+                         settle=settle)  # fmt: skip
     icfg = calibrate_isolation(runs, isolation_false_alarm, IsolationConfig(window=window))
     return DetectorSettings(
         strategy=strategy,
         filtered=filtered,
         novelty=ncfg,
         isolation=icfg,
-        source=f"calibrated on development seeds {list(seeds)}",
+        source=f"calibrated on development seeds {list(seeds)}"
+        + ("" if novelty_margin == 1.0 else f", novelty margin {novelty_margin:g}")
+        + ("" if config is None else f", for the configuration {config.describe()}"),
     )
+
+
+def _check_config(config: Any, strategy: str, filtered: bool) -> None:
+    if config is not None and (config.strategy != strategy or config.filtered != filtered):
+        raise ParameterError(
+            f"the configuration runs {config.strategy} ({'filtered' if config.filtered else 'unfiltered'}), "
+            f"not {strategy} ({'filtered' if filtered else 'unfiltered'})"
+        )
+
+
+def _diagnose_config(df: pd.DataFrame, config: Any, **options: Any) -> Any:
+    """:func:`ehafdd.imm.diagnose_with` without its R-window warnings (scored runs start from rest)."""
+    import warnings
+
+    from ..errors import EhafddWarning
+    from ..imm import diagnose_with
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", EhafddWarning)
+        return diagnose_with(df, config, **options)
 
 
 @dataclass(frozen=True)
@@ -436,6 +485,7 @@ def score_faults(
     diagnose_kw: Mapping[str, Any] | None = None,
     ports: bool = True,
     nine: bool = True,
+    config: Any = None,
 ) -> FaultScore:
     """Score the detectors on the fault family and on nine-condition runs (test seeds).
 
@@ -458,6 +508,8 @@ def score_faults(
         (False: they are removed, as from a log of the differential reading alone).
     nine : bool
         Also score the nine-condition runs (false unknowns, accuracy).
+    config : DiagnosisConfig, optional
+        Diagnose with this configuration (as given to :func:`calibrate_detectors`).
 
     Returns
     -------
@@ -467,13 +519,15 @@ def score_faults(
 
     kw = dict(diagnose_kw or {})
     strategy, filtered = settings.strategy, settings.filtered
+    _check_config(config, strategy, filtered)
+    path_kw: dict[str, Any] = {"config": config} if config is not None else {"filtered": filtered}
     rows = []
     drop_cols = [] if ports else ["p_a_pa", "p_b_pa"]
     for case in fault_cases(seeds, names):
         df = _simulate(case_scenario(case), case.seed).drop(columns=drop_cols)
         chk = check_diagnosis(
             df, strategy, novelty=settings.novelty, isolation=settings.isolation, drop=drop,
-            filtered=filtered, missing="predict", **kw,
+            missing="predict", **path_kw, **kw,
         )  # fmt: skip
         t = df["t"].to_numpy()
         on = t >= case.onset_s - 1e-9
@@ -522,9 +576,13 @@ def score_faults(
     for seed in seeds if nine else ():
         df = _simulate(nine_condition_scenario(seed), seed).drop(columns=drop_cols)
         chk = check_diagnosis(
-            df, strategy, novelty=settings.novelty, isolation=settings.isolation, drop=drop, filtered=filtered, **kw
+            df, strategy, novelty=settings.novelty, isolation=settings.isolation, drop=drop, **path_kw, **kw
         )
-        off = diagnose(df, strategy, filtered=filtered, **kw)
+        off = (
+            _diagnose_config(df, config, **kw)
+            if config is not None
+            else diagnose(df, strategy, filtered=filtered, **kw)
+        )
         t, cond = df["t"].to_numpy(), df["condition"].to_numpy()
         fs = 1.0 / float(np.median(np.diff(t)))
         steady = _steady_mask(t, df["omega_cmd"].to_numpy(), cond, fs) & (cond >= 1)
