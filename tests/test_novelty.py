@@ -148,3 +148,86 @@ def test_streaming_novelty_equals_the_batch_test():
         lo += size
     np.testing.assert_array_equal(np.concatenate(got), want)
     assert (want == -1).sum() > 500
+
+
+def test_samples_since_step_counts_from_the_start_and_each_step():
+    from ehafdd.novelty import samples_since_step
+
+    om = np.array([10.0, 10.0, 10.05, 50.0, 50.0, 50.0, -50.0, -49.5])
+    # a step is a change > 1 rad/s: at samples 3 and 6 (the 0.05 and 0.5 rad/s changes are not)
+    np.testing.assert_array_equal(samples_since_step(om, 1.0), [0, 1, 2, 0, 1, 2, 0, 1])
+    # the same split in two chunks, the state carried
+    a = samples_since_step(om[:4], 1.0)
+    b = samples_since_step(om[4:], 1.0, previous=om[3], age=int(a[-1]))
+    np.testing.assert_array_equal(np.concatenate([a, b]), [0, 1, 2, 0, 1, 2, 0, 1])
+    # no step in a later chunk: the count goes on
+    np.testing.assert_array_equal(samples_since_step([50.0, 50.0], 1.0, previous=50.0, age=7), [8, 9])
+
+
+def test_settle_silences_the_test_after_start_and_command_steps():
+    rng = np.random.default_rng(5)
+    T, n, w = 4000, 3, 50
+    nis = rng.chisquare(2, size=(T, n)) * 10.0  # every sample far above the threshold
+    p = np.tile([0.8, 0.1, 0.1], (T, 1))
+    om = np.where(np.arange(T) < 2500, 100.0, -100.0)
+    res = SimpleNamespace(nis=nis, smoothed_probabilities=p, decision=np.ones(T, dtype=np.int64), t=np.arange(T) * 1e-4)
+    cfg = NoveltyConfig(threshold=2.0, window=w, settle=300)
+    out = detect_novelty(res, cfg, om)
+    k = np.arange(T)
+    quiet = (k < 300) | ((k >= 2500) & (k < 2800))
+    assert not out.unknown[quiet].any() and out.unknown[~quiet].all()
+    with pytest.raises(ParameterError, match="omega_cmd"):
+        detect_novelty(res, cfg)
+    # streaming with the command, any chunking
+    from ehafdd.novelty import StreamingNovelty
+
+    s = StreamingNovelty(cfg)
+    got, lo = [], 0
+    for size in (1, 299, 2200, 1, 1499):
+        got.append(s.unknown(nis[lo : lo + size], p[lo : lo + size], om[lo : lo + size]))
+        lo += size
+    np.testing.assert_array_equal(np.concatenate(got), out.unknown)
+    with pytest.raises(ParameterError, match="settle"):
+        NoveltyConfig(threshold=1.0, settle=-1)
+
+
+def test_apply_checks_sets_decision_and_levels_unknown():
+    from ehafdd.imm import diagnose
+    from ehafdd.novelty import apply_checks
+    from ehafdd.plant import simulate
+
+    d = {"input": {"kind": "steps", "amplitude_rad_s": 100.0, "period_s": 2.0},
+         "segment": [{"duration_s": 0.3, "condition": 1}]}  # fmt: skip
+    run = simulate(d, seed=1).to_pandas(true_state=False)
+    res = diagnose(run, "imm-ekf", levels=True)
+    T = res.n_samples
+    unknown = np.zeros(T, dtype=bool)
+    unknown[1000:1100] = True
+    names = np.full(T, "", dtype="<U8")
+    names[2000:2050] = "delta_p"
+    out = apply_checks(res, unknown, names)
+    flag = unknown | (names != "")
+    assert (out.decision[flag] == DECISION_UNKNOWN).all()
+    assert (out.leakage_level[flag] == -1).all() and (out.friction_level[flag] == -1).all()
+    np.testing.assert_array_equal(out.decision[~flag], res.decision[~flag])
+    np.testing.assert_array_equal(out.mode_probabilities, res.mode_probabilities)
+    # dropped sensors keep their decisions; nothing flagged gives the result itself
+    kept = apply_checks(res, None, names, dropped=True)
+    assert kept is res and apply_checks(res) is res
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_nis_only_equals_the_full_consistency_run(fast):
+    from ehafdd.imm import diagnose
+    from ehafdd.plant import simulate
+
+    d = {"input": {"kind": "steps", "amplitude_rad_s": 100.0, "period_s": 0.2},
+         "segment": [{"duration_s": 0.15 if fast else 0.03, "condition": 2}]}  # fmt: skip
+    run = simulate(d, seed=2).to_pandas(true_state=False)
+    full = diagnose(run, "imm-svsf-vbl", consistency=True, fast=fast)
+    only = diagnose(run, "imm-svsf-vbl", consistency="nis", fast=fast)
+    assert only.covariance is None and full.covariance is not None
+    np.testing.assert_array_equal(only.nis, full.nis)
+    np.testing.assert_array_equal(only.mode_probabilities, full.mode_probabilities)
+    with pytest.raises(ParameterError, match="consistency"):
+        diagnose(run, "imm-svsf-vbl", consistency="yes")

@@ -238,7 +238,7 @@ def time_fast(spec: Any, omega: NDArray, z: NDArray, interacting: bool = True) -
 
 def time_pipeline(
     strategy: str, run: pd.DataFrame, params: Any = None, chunk_rows: int = PIPELINE_CHUNK,
-    decimate: int = PIPELINE_DECIMATE, severity: bool = False,
+    decimate: int = PIPELINE_DECIMATE, severity: bool = False, novelty: bool = False, sensor_check: bool = False,
 ) -> Timing:  # fmt: skip
     """One run of the default diagnosis pipeline (the product configuration, :func:`ehafdd.monitor.prepare_monitor`).
 
@@ -261,6 +261,10 @@ def time_pipeline(
         Keep every ``decimate``-th row (the ``ehafdd monitor`` default).
     severity : bool
         Severity on as well (``ehafdd monitor --severity``).
+    novelty, sensor_check : bool
+        The novelty test / the sensor-fault tests on as well, with the packaged settings
+        (``ehafdd monitor --novelty --sensor-check``; the novelty thresholds hold for the
+        product strategy only).
 
     References
     ----------
@@ -268,11 +272,17 @@ def time_pipeline(
     """
     from .defaults import PRODUCT
     from .monitor import prepare_monitor
+    from .novelty import load_detector_settings
 
     chunks = [run.iloc[a : a + chunk_rows] for a in range(0, len(run), chunk_rows)]
     cfg = PRODUCT.replace(strategy=strategy)
+    checks: dict[str, Any] = {}
+    if novelty:
+        checks["novelty"] = load_detector_settings(cfg.strategy, cfg.filtered, config=cfg).novelty
+    if sensor_check:
+        checks["isolation"] = load_detector_settings(PRODUCT.strategy, True).isolation
     # set-up, not timed: the product bank and R by eq. 6-8 on the first r_window_s of the run (estimated once)
-    mon, _, _ = prepare_monitor(cfg, iter(chunks), params=params, decimate=decimate, severity=severity)
+    mon, _, _ = prepare_monitor(cfg, iter(chunks), params=params, decimate=decimate, severity=severity, **checks)
 
     def go() -> NDArray:
         frames = [mon.process(c)[1] for c in chunks]

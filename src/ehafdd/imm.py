@@ -639,9 +639,11 @@ class IMMRunner:
         (per-channel masking, :func:`ehafdd.filters.base.mask_missing`; every channel
         missing = a prediction-only step).  Counted in :attr:`n_missing` (per channel)
         and :attr:`n_predict_only`.
-    consistency : bool
+    consistency : bool or 'nis'
         Also return the combined covariance and the per-mode NIS from :meth:`process`
         (``DiagnosisResult.covariance`` / ``.nis``); see :meth:`process_measurements_full`.
+        ``'nis'``: the per-mode NIS only (a by-product of the likelihood; the combined
+        covariance, the costly part, is skipped: what the novelty test needs).
         Off by default (the kernels then skip that work).
     hysteresis : float
         Probability margin of the decision rule (:func:`decide`), default 0.1.
@@ -670,7 +672,7 @@ class IMMRunner:
         cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         smoothing_window: int = SMOOTHING_WINDOW,
         missing: Literal["error", "predict"] = "error",
-        consistency: bool = False,
+        consistency: bool | str = False,
         hysteresis: float = DEFAULT_HYSTERESIS,
         hold: int = 0,
         rule: DecisionRule | None = None,
@@ -678,7 +680,10 @@ class IMMRunner:
     ):
         if not isinstance(spec, BankSpec):
             raise ParameterError(f"spec must be a BankSpec, got {type(spec).__name__}")
+        if consistency not in (True, False, "nis"):
+            raise ParameterError(f"consistency must be True, False or 'nis', got {consistency!r}")
         self.consistency = bool(consistency)
+        self._want: bool | str = "nis" if consistency == "nis" else self.consistency
         if missing not in MISSING:
             raise ParameterError(f"missing must be one of {', '.join(MISSING)}, got {missing!r}")
         self.missing = missing
@@ -816,7 +821,7 @@ class IMMRunner:
         return mu, x, P, nis
 
     def _process(
-        self, omega: ArrayLike, z: ArrayLike, want: bool
+        self, omega: ArrayLike, z: ArrayLike, want: bool | str
     ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray[np.bool_]]:
         om = np.ascontiguousarray(np.asarray(omega, dtype=float))
         zz = np.ascontiguousarray(np.asarray(z, dtype=float))
@@ -835,7 +840,7 @@ class IMMRunner:
         mu_out = np.empty((T, self.n_modes))
         x_out = np.empty((T, 4))
         nis_out = np.empty((T, self.n_modes)) if want else self._empty_nis
-        P_out = np.empty((T, 4, 4)) if want else self._empty_cov
+        P_out = np.empty((T, 4, 4)) if want is True else self._empty_cov  # want == 'nis': the NIS only
         lost = np.zeros(T, dtype=bool)
         if T == 0:
             return mu_out, x_out, np.empty((0, 4, 4)), np.empty((0, self.n_modes)), lost
@@ -939,6 +944,7 @@ class IMMRunner:
                 x_out[k] = x
                 if nis_out.shape[0]:
                     nis_out[k] = nis
+                if P_out.shape[0]:
                     P_out[k] = P
                 if _lost(cbar, ll):
                     self.stats[2] += 1
@@ -1079,7 +1085,7 @@ class IMMRunner:
         return self._result(meas, labels, True)
 
     def _result(self, meas: Measurements, labels: NDArray[np.int64] | None, causal: bool) -> DiagnosisResult:
-        mu, x, P, nis, lost = self._process(meas.omega, meas.z(self.spec.kind), self.consistency)
+        mu, x, P, nis, lost = self._process(meas.omega, meas.z(self.spec.kind), self._want)
         smooth = self.smooth(mu)
         dec, dl, df = self.decide_all(smooth, lost, meas.omega)
         if dec.shape[0]:
@@ -1096,7 +1102,7 @@ class IMMRunner:
             mode_names=tuple(self.spec.params.condition(i).short for i in self.spec.mode_numbers),
             condition=labels,
             missing=self.missing_counts(),
-            covariance=P if self.consistency else None,
+            covariance=P if self._want is True else None,
             nis=nis if self.consistency else None,
             decision=dec,
             likelihood_lost=lost,
@@ -1603,7 +1609,7 @@ def diagnose(
     chunk_size: int = 200_000,
     progress: bool = False,
     missing: Literal["error", "predict"] = "error",
-    consistency: bool = False,
+    consistency: bool | str = False,
     hysteresis: float = DEFAULT_HYSTERESIS,
     hold: int = 0,
     final_window_s: float = FINAL_WINDOW_S,
@@ -1647,9 +1653,10 @@ def diagnose(
         NaN in ``position_m`` / ``delta_p_pa``: rejected, or masked per channel
         (:mod:`ehafdd.measurements` for the derived channels, :class:`IMMRunner`).
         The counts are in ``DiagnosisResult.missing``.
-    consistency : bool
+    consistency : bool or 'nis'
         Also return the combined covariance (T, 4, 4) and the per-mode NIS (T, n)
-        (``DiagnosisResult.covariance`` / ``.nis``, :meth:`IMMRunner.process_measurements_full`).
+        (``DiagnosisResult.covariance`` / ``.nis``, :meth:`IMMRunner.process_measurements_full`);
+        ``'nis'``: the per-mode NIS only (no covariance, at a fraction of the cost).
     hysteresis, hold : float, int
         Decision rule of the first release (:func:`decide`), when ``rule`` is not given.
     final_window_s : float
@@ -1691,7 +1698,7 @@ def diagnose(
     with tqdm(total=T, disable=not progress, unit="sample", desc=spec.strategy, leave=False) as bar:
         for a in range(0, T, max(int(chunk_size), 1)):
             b = min(T, a + int(chunk_size))
-            mu, x, P, nis, lost = runner._process(meas.omega[a:b], z[a:b], consistency)
+            mu, x, P, nis, lost = runner._process(meas.omega[a:b], z[a:b], runner._want)
             mus.append(mu)
             xs.append(x)
             niss.append(nis)
@@ -1714,7 +1721,7 @@ def diagnose(
         mode_names=tuple(p.condition(i).short for i in spec.mode_numbers),
         condition=labels,
         missing=runner.missing_counts(),
-        covariance=np.concatenate(Ps) if consistency else None,
+        covariance=np.concatenate(Ps) if runner._want is True else None,
         nis=np.concatenate(niss) if consistency else None,
         decision=dec,
         likelihood_lost=lost_all,

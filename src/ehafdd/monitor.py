@@ -213,7 +213,7 @@ class _Checks:
                     self.sensor_on = (str(names[k]), float(t[k]))
                     self.n_sensor_events += 1
                     events.append(CheckEvent(float(t[k]), first_sample + int(k), "sensor", "start",
-                                             sensor=str(names[k]), test=_test_words(iso.tests, k, str(names[k]))))  # fmt: skip
+                                             sensor=str(names[k]), test=_test_words(iso.tests, int(k), str(names[k]))))  # fmt: skip
         return out, names, events
 
     def summary(self, n_samples: int) -> dict[str, Any]:
@@ -358,13 +358,13 @@ class ConditionMonitor:
         #: Check events (novelty, named sensors) of the last processed chunk.
         self.check_events: list[CheckEvent] = []
         self._last_out: int | None = None
-        consistency = consistency or novelty is not None
+        want: bool | str = True if consistency else ("nis" if novelty is not None else False)
         p = default_params() if params is None else params
         cut = DEFAULT_CUTOFF_HZ if cutoff_hz is None else float(cutoff_hz)
         opts = get_strategy(strategy).options(saturation=saturation, psi_shape=psi_shape)
         self.spec = BankSpec(strategy, p, filtered, **opts)
         self.runner = IMMRunner(self.spec, fast=fast, interacting=interacting, cutoff_hz=cut, missing=missing,  # type: ignore[arg-type]
-                                consistency=consistency, hysteresis=hysteresis, hold=hold,
+                                consistency=want, hysteresis=hysteresis, hold=hold,
                                 smoothing_window=smoothing_window, rule=rule, levels=levels)  # fmt: skip
         self.strategy = self.spec.strategy
         self.hysteresis = self.runner.hysteresis

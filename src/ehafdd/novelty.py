@@ -923,8 +923,8 @@ def check_diagnosis(
             raise ParameterError("drop=True needs the sensor-fault tests (isolation)")
         log = drop_flagged(run_df, iso)
         diagnose_kw["missing"] = "predict"
-    if novelty is not None:
-        diagnose_kw["consistency"] = True
+    if novelty is not None and not diagnose_kw.get("consistency"):
+        diagnose_kw["consistency"] = "nis"  # the per-mode NIS without the combined covariance
     if config is not None:
         import warnings
 

@@ -55,6 +55,7 @@ __all__ = [
     "MONITOR_JSON_KEYS",
     "MONITOR_EVENT_KEYS",
     "MONITOR_PROGNOSIS_KEYS",
+    "MONITOR_CHECK_KEYS",
     "BENCH_JSON_KEYS",
     "EXIT_STATUSES",
     "SIMULATION_COLUMNS",
@@ -198,7 +199,9 @@ DIAGNOSIS_COLUMNS: tuple[Column, ...] = (
         "1",
         "decided condition: 1..n condition number, 0 undetermined, -1 unknown or lost likelihood "
         "(the decision rule of the configuration on the smoothed probabilities: threshold, hysteresis, "
-        "confirmation --hold)",
+        "confirmation --hold); with --novelty also -1 where no condition of the bank fits, with --sensor-check "
+        "where a sensor is named (unless its samples were dropped: --missing predict); leakage_level and "
+        "friction_level are then -1 too",
     ),
     Column(
         "likelihood_lost",
@@ -230,7 +233,7 @@ DIAGNOSIS_COLUMNS: tuple[Column, ...] = (
         "string",
         "",
         "name of a sensor judged faulty (delta_p, p_a, p_b, position), empty string for none",
-        "with diagnose --sensor-check (monitor: not yet)",
+        "with --sensor-check (diagnose, monitor)",
         _D2,
     ),
     Column(
@@ -334,6 +337,15 @@ DIAGNOSE_JSON_KEYS: tuple[JsonKey, ...] = (
         "with --sensor-check",
         _D2,
     ),
+    JsonKey(
+        "novelty",
+        "object",
+        "unknown_samples and unknown_share (of all samples) flagged by the novelty test, events (t_on, t_off of "
+        "each interval), window_samples, false_alarm; the top-level unknown_share (scored samples, with labels) "
+        "then counts them too",
+        "with --novelty",
+        _D2,
+    ),
 )
 
 #: Keys of the last ``ehafdd monitor --json`` line (the summary).
@@ -353,6 +365,38 @@ MONITOR_JSON_KEYS: tuple[JsonKey, ...] = (
     JsonKey("summary.config", "object", "the diagnosis configuration, keys as diagnose's config", since=_M2),
     JsonKey("summary.prognosis_events", "integer", "prognosis lines reported", "with --severity", _M2),
     JsonKey("summary.severity", "object", "last value of each severity column", "with --severity", _M2),
+    JsonKey(
+        "summary.novelty",
+        "object",
+        "unknown_samples, unknown_share (of all samples) and events (intervals started) of the novelty test",
+        "with --novelty",
+        _M2,
+    ),
+    JsonKey(
+        "summary.sensor_faults",
+        "object",
+        "samples (count per named sensor), flagged_share, events (intervals started), dropped (--missing predict)",
+        "with --sensor-check",
+        _M2,
+    ),
+)
+
+#: Keys of each ``ehafdd monitor --json`` check line (with ``--novelty`` or ``--sensor-check``).
+MONITOR_CHECK_KEYS: tuple[JsonKey, ...] = (
+    JsonKey("event", "string", "'check'", since=_M2),
+    JsonKey("t", "number", "time of the first sample of the new state [s]", since=_M2),
+    JsonKey("sample", "integer", "0-based index of that sample in the stream", since=_M2),
+    JsonKey("kind", "string", "'unknown' (novelty test) or 'sensor' (sensor-fault tests)", since=_M2),
+    JsonKey("state", "string", "'start' or 'end'", since=_M2),
+    JsonKey("sensor", "string", "the named sensor (kind 'sensor'), else ''", since=_M2),
+    JsonKey(
+        "test",
+        "string",
+        "what the tests saw at a sensor start: 'inconsistent with p_a - p_b', 'off the charge pressure', 'glitch', "
+        "'noise', 'stuck', 'dropout' (else '')",
+        since=_M2,
+    ),
+    JsonKey("since", "number or null", "for an end: when the state started [s]", since=_M2),
 )
 
 #: Keys of each ``ehafdd monitor --json`` prognosis line (with ``--severity``).
@@ -656,6 +700,10 @@ def render_markdown() -> str:
         (f"`monitor --json`: the summary line (`{MONITOR_SCHEMA}`)", MONITOR_JSON_KEYS),
         ("`monitor --json`: one line per condition change", MONITOR_EVENT_KEYS),
         ("`monitor --json --severity`: one line per prognosis", MONITOR_PROGNOSIS_KEYS),
+        (
+            "`monitor --json --novelty / --sensor-check`: one line per start or end of a check's verdict",
+            MONITOR_CHECK_KEYS,
+        ),
         (f"`bench --json` (`{BENCH_SCHEMA}`)", BENCH_JSON_KEYS),
     ):
         parts += [

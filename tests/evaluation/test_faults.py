@@ -136,3 +136,43 @@ def test_score_one_row_with_the_packaged_settings():
     assert row["runs"] == 1 and row["flagged"] == 1.0 and row["named_correctly"] == 1.0
     assert sc.cases.iloc[0]["first_named"] == "delta_p"
     assert 0.0 <= sc.cases.iloc[0]["delay_s"] <= 0.2
+
+
+def test_product_settings_are_keyed_to_the_product_configuration(tmp_path):
+    from ehafdd.defaults import PRODUCT
+    from ehafdd.novelty import PRODUCT_SETTINGS_FILE, config_key
+
+    st = load_detector_settings(PRODUCT.strategy, PRODUCT.filtered, config=PRODUCT)
+    # the packaged product file was calibrated for exactly this configuration (recalibrate when it changes:
+    # ehafdd evaluate faults --product --novelty-margin 2 --novelty-settle 0.3 --write-settings FILE)
+    assert st.novelty is not None and len(st.novelty.threshold) == 9 and st.novelty.settle == 3000
+    assert st.source == f"<packaged {PRODUCT_SETTINGS_FILE}>"
+    # the decision rule and the levels do not enter the key; the bank, measurements and R do
+    from ehafdd.defaults import DecisionRule
+
+    assert load_detector_settings(PRODUCT.strategy, True, config=PRODUCT.replace(rule=DecisionRule())).novelty
+    for other in (PRODUCT.replace(bank="interacting"), PRODUCT.replace(r_source="thesis"),
+                  PRODUCT.replace(bank_params="thesis"), PRODUCT.replace(r_window_s=0.5)):  # fmt: skip
+        assert load_detector_settings(PRODUCT.strategy, True, config=other).novelty is None
+    # round trip of a file written for a configuration; the diagnose-defaults file is not one
+    nc = NoveltyConfig(threshold=tuple(float(i + 1) for i in range(9)), settle=3000, step_rad_s=2.0)
+    path = tmp_path / "p.toml"
+    path.write_text(detector_settings_to_toml([DetectorSettings(PRODUCT.strategy, True, nc, IsolationConfig())],
+                                              "a test", config=PRODUCT))  # fmt: skip
+    back = load_detector_settings(PRODUCT.strategy, True, path, config=PRODUCT)
+    assert back.novelty == nc
+    assert load_detector_settings(PRODUCT.strategy, True, path).novelty is None  # made for a configuration
+    import tomllib
+
+    assert tomllib.loads(path.read_text())["config"] == config_key(PRODUCT)
+    assert load_detector_settings(PRODUCT.strategy, True, config=None).novelty is not None  # the diagnose defaults
+
+
+def test_steady_mask_of_a_smooth_command_leaves_out_only_steps_and_changes():
+    fs = 1e4
+    t = np.arange(20000) / fs
+    omega = 100.0 * np.sin(2 * np.pi * t)  # under 0.07 rad/s per sample: no step
+    cond = np.where(t < 1.5, 1, 4)
+    m = _steady_mask(t, omega, cond, fs)
+    assert not m[t < 0.3].any() and m[(t >= 0.3) & (t < 1.5)].all()
+    assert not m[(t >= 1.5) & (t < 1.8)].any() and m[t >= 1.8].all()

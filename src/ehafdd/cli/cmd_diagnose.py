@@ -238,7 +238,7 @@ def run(args: argparse.Namespace) -> int:
 
     config, given = config_from_args(args)
     novelty = _novelty_settings(config) if args.novelty else None
-    consistency = args.consistency or novelty is not None
+    consistency: bool | str = True if args.consistency else ("nis" if novelty is not None else False)
     if args.max_samples is None:
         args.max_samples = MAX_SAMPLES_CONSISTENCY if consistency else MAX_SAMPLES
     if args.max_samples < 1:

@@ -118,7 +118,9 @@ def register(sub: Any) -> None:
     f.add_argument("--product", action="store_true",
                    help="calibrate and score for the product configuration of diagnose and monitor (its strategy, "
                    "independent bank, plant-identified parameters, R by eq. 6-8 on each run's first second, causal "
-                   "filtered measurements) instead of the imm.diagnose defaults of --strategy")  # fmt: skip
+                   "filtered measurements) instead of the imm.diagnose defaults of --strategy; the novelty "
+                   "thresholds are then also calibrated on the diagnosis benchmark's development scenarios (seeds "
+                   "0-2, every input kind) and scored on its test scenarios (seeds 1000-1002)")  # fmt: skip
     f.add_argument("--novelty-margin", type=float, default=1.0, metavar="F",
                    help="factor >= 1 on the calibrated per-mode novelty quantiles (default 1; the packaged product "
                    "settings use 4, chosen by a leave-one-seed-out check on the development seeds)")  # fmt: skip
@@ -296,6 +298,10 @@ def faults(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(line, file=sys.stderr, flush=True)
 
+    from ..evaluation.families import DEV_SEEDS as BENCH_DEV
+    from ..evaluation.families import TEST_SEEDS as BENCH_TEST
+
+    bench_dev, bench_test = (BENCH_DEV, BENCH_TEST) if config is not None else ((), ())
     dev = tuple(args.dev_seeds) if args.dev_seeds else DEV_SEEDS
     test = tuple(args.test_seeds) if args.test_seeds else TEST_SEEDS
     if set(dev) & set(test):
@@ -307,7 +313,8 @@ def faults(args: argparse.Namespace) -> int:
                               f"({'filtered' if args.filtered else 'unfiltered'})")  # fmt: skip
     else:
         st = calibrate_detectors(args.strategy, args.filtered, dev, progress=say, config=config,
-                                 novelty_margin=args.novelty_margin, novelty_settle_s=args.novelty_settle)  # fmt: skip
+                                 novelty_margin=args.novelty_margin, novelty_settle_s=args.novelty_settle,
+                                 benchmark_seeds=bench_dev)  # fmt: skip
     if args.write_settings:
         how = (
             (" --product" if config is not None else "")
@@ -316,13 +323,16 @@ def faults(args: argparse.Namespace) -> int:
         )
         head = (f"ehafdd evaluate faults --strategy {args.strategy}{how} --write-settings: calibrated on development "
                 f"seeds {list(dev)} of the nine conditions")  # fmt: skip
+        if bench_dev:
+            head += f" and the diagnosis benchmark's development seeds {list(bench_dev)} (novelty)"
         if config is not None:
             head += f"\ndiagnosis: {config.describe()}"
         write_text(args.write_settings, detector_settings_to_toml([st], head, config=config))
         say(f"wrote {args.write_settings}")
     if args.calibrate_only:
         return 0
-    sc = score_faults(st, test, args.faults, drop=not args.no_drop, progress=say, config=config)
+    sc = score_faults(st, test, args.faults, drop=not args.no_drop, progress=say, config=config,
+                      benchmark_seeds=bench_test)  # fmt: skip
     summ = {"schema": "ehafdd.evaluate-faults/1", "dev_seeds": list(dev), "test_seeds": list(test),
             "drop": not args.no_drop, "config": None if config is None else config.to_dict(),
             **sc.summary()}  # fmt: skip
@@ -333,6 +343,8 @@ def faults(args: argparse.Namespace) -> int:
         write_text(out / "faults.csv", sc.table.to_csv(index=False))
         write_text(out / "cases.csv", sc.cases.to_csv(index=False))
         write_text(out / "nine.csv", sc.nine.to_csv(index=False))
+        if not sc.bench.empty:
+            write_text(out / "benchmark.csv", sc.bench.to_csv(index=False))
         import matplotlib.pyplot as plt
 
         plt.close(sc.plot(str(out / "faults.png")))
@@ -347,4 +359,9 @@ def faults(args: argparse.Namespace) -> int:
         )
         print(f"nine-condition accuracy, detectors off / on: {summ['accuracy_detectors_off']:.4f} / "
               f"{summ['accuracy_detectors_on']:.4f} (drop {summ['accuracy_drop_points']:.2f} points; target <= 1)")  # fmt: skip
+        if "benchmark_runs" in summ:
+            print(f"diagnosis benchmark ({summ['benchmark_runs']} test scenarios), accuracy detectors off / on: "
+                  f"{summ['benchmark_accuracy_detectors_off']:.4f} / {summ['benchmark_accuracy_detectors_on']:.4f} "
+                  f"(drop {summ['benchmark_accuracy_drop_points']:.2f} points; target <= 1); false unknown "
+                  f"{summ['benchmark_false_unknown_rate']:.4%} of its steady samples")  # fmt: skip
     return 0

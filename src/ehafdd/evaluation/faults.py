@@ -22,8 +22,8 @@ Development and test seeds are fixed here, before any tuning: :data:`DEV_SEEDS`,
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,7 @@ __all__ = [
     "calibrate_detectors",
     "FaultScore",
     "score_faults",
+    "benchmark_runs",
 ]
 
 #: development seeds (calibration only; ten, since per-mode quantiles of three seeds did not
@@ -56,6 +57,8 @@ DRIFT_LEVEL_PA = 1.0e5
 DRIFT_DEADLINE_S = 1.0
 #: samples this long after a reversal or condition change are "steady" [s]
 SETTLE_S = 0.3
+#: a sample-to-sample change of the pump-speed command larger than this is a step [rad/s]
+STEP_RAD_S = 1.0
 _SEGMENT_S = 1.0
 
 
@@ -241,12 +244,38 @@ def nine_condition_scenario(seed: int, segment_s: float = _SEGMENT_S) -> dict[st
 
 
 def _steady_mask(t: np.ndarray, omega: np.ndarray, cond: np.ndarray, fs: float) -> np.ndarray:
-    """Samples at least SETTLE_S after the last command reversal / size change or condition change."""
+    """Samples at least SETTLE_S after the last command step (a change > STEP_RAD_S) or condition change."""
     change = np.zeros(t.shape[0], dtype=bool)
     change[0] = True
-    change[1:] = (np.diff(omega) != 0) | (np.diff(cond) != 0)
+    change[1:] = (np.abs(np.diff(omega)) > STEP_RAD_S) | (np.diff(cond) != 0)
     last = np.maximum.accumulate(np.where(change, np.arange(t.shape[0]), 0))
     return (np.arange(t.shape[0]) - last) >= int(round(SETTLE_S * fs))  # type: ignore[no-any-return]
+
+
+def benchmark_runs(seeds: Sequence[int]) -> Iterator[tuple[str, pd.DataFrame]]:
+    """The diagnosis benchmark's generated scenarios of ``seeds`` (every input kind), simulated.
+
+    Parameters
+    ----------
+    seeds : sequence of int
+        Benchmark seeds (:data:`ehafdd.evaluation.families.DEV_SEEDS` to calibrate,
+        :data:`ehafdd.evaluation.families.TEST_SEEDS` to report).
+
+    Yields
+    ------
+    name : str
+        ``<seed>/<input kind>``.
+    run : pandas.DataFrame
+        The log with its ``condition`` labels.
+    """
+    from ..params import default_params
+    from ..plant import simulate
+    from .families import generate_scenario, scenario_specs
+
+    p = default_params()
+    for spec in scenario_specs(tuple(int(s) for s in seeds)):
+        sim = simulate(generate_scenario(spec), plant="rig", seed=spec.noise_seed, params=p)
+        yield f"{spec.seed}/{spec.kind}", sim.to_pandas(true_state=False)
 
 
 def _simulate(mapping: dict[str, Any], seed: int) -> pd.DataFrame:
@@ -267,6 +296,7 @@ def calibrate_detectors(
     config: Any = None,
     novelty_margin: float = 1.0,
     novelty_settle_s: float = 0.0,
+    benchmark_seeds: Sequence[int] = (),
 ) -> Any:
     """Novelty and isolation thresholds from nine-condition runs of development seeds.
 
@@ -301,6 +331,12 @@ def calibrate_detectors(
         No novelty verdict this long after the start and after each command step
         (:attr:`ehafdd.novelty.NoveltyConfig.settle`) [s]; the thresholds are quantiles
         over the steady samples, which leave out the same time.
+    benchmark_seeds : sequence of int
+        Also calibrate the novelty thresholds on the steady samples of the diagnosis
+        benchmark's scenarios of these (development) seeds (:func:`benchmark_runs`): every
+        input kind and speed range, where the bank's misfit in the named conditions is
+        larger than on the step runs of the family (the isolation thresholds stay those
+        of the nine-condition runs).
 
     Returns
     -------
@@ -322,9 +358,9 @@ def calibrate_detectors(
     for seed in seeds:
         df = _simulate(nine_condition_scenario(seed), seed)
         if config is not None:
-            d = _diagnose_config(df, config, consistency=True, **dict(diagnose_kw or {}))
+            d = _diagnose_config(df, config, consistency="nis", **dict(diagnose_kw or {}))
         else:
-            d = diagnose(df, strategy, filtered=filtered, consistency=True, **dict(diagnose_kw or {}))
+            d = diagnose(df, strategy, filtered=filtered, consistency="nis", **dict(diagnose_kw or {}))
         assert d.nis is not None
         n_modes = d.nis.shape[1]
         fs = 1.0 / float(np.median(np.diff(df["t"].to_numpy())))
@@ -335,6 +371,19 @@ def calibrate_detectors(
         masks.append(steady)
         if progress is not None:
             progress(f"calibration run seed {seed}: {len(df)} samples")
+    for name, df in benchmark_runs(benchmark_seeds):
+        if config is not None:
+            d = _diagnose_config(df, config, consistency="nis", **dict(diagnose_kw or {}))
+        else:
+            d = diagnose(df, strategy, filtered=filtered, consistency="nis", **dict(diagnose_kw or {}))
+        assert d.nis is not None
+        t, cond = df["t"].to_numpy(), df["condition"].to_numpy()
+        fs = 1.0 / float(np.median(np.diff(t)))
+        stats.append(windowed_mean(best_filter_nis(d.nis, d.smoothed_probabilities), window))
+        modes.append(np.argmax(d.smoothed_probabilities, axis=1))
+        masks.append(_steady_mask(t, df["omega_cmd"].to_numpy(), cond, fs) & (cond >= 1))
+        if progress is not None:
+            progress(f"calibration run benchmark {name}: {len(df)} samples")
     if not (math.isfinite(novelty_margin) and novelty_margin >= 1.0):
         raise ParameterError(f"novelty_margin must be a finite number >= 1, got {novelty_margin!r}")
     thr = tuple(float(novelty_margin) * v for v in
@@ -350,6 +399,7 @@ def calibrate_detectors(
         novelty=ncfg,
         isolation=icfg,
         source=f"calibrated on development seeds {list(seeds)}"
+        + (f" and diagnosis-benchmark seeds {list(benchmark_seeds)}" if benchmark_seeds else "")
         + ("" if novelty_margin == 1.0 else f", novelty margin {novelty_margin:g}")
         + ("" if config is None else f", for the configuration {config.describe()}"),
     )
@@ -395,6 +445,11 @@ class FaultScore:
         The detector settings scored.
     strategy : str
     filtered : bool
+    bench : pandas.DataFrame
+        One row per diagnosis-benchmark scenario (``benchmark_seeds`` of
+        :func:`score_faults`): scored and steady samples, the nine-condition accuracy with
+        the detectors off and on, the false-unknown share of its steady samples, and the
+        shares of scored samples with the novelty test's unknown and with a named sensor.
     """
 
     cases: pd.DataFrame
@@ -403,6 +458,25 @@ class FaultScore:
     settings: Any
     strategy: str
     filtered: bool
+    bench: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+    def bench_summary(self) -> dict[str, Any]:
+        """Pooled benchmark numbers (empty without benchmark runs): accuracy off / on and its drop, shares."""
+        b = self.bench
+        if b.empty:
+            return {}
+        n, st = b["scored_samples"].to_numpy(), b["steady_samples"].to_numpy()
+        off = float((b["accuracy_off"] * n).sum() / max(n.sum(), 1))
+        on = float((b["accuracy_on"] * n).sum() / max(n.sum(), 1))
+        return {
+            "benchmark_runs": len(b),
+            "benchmark_accuracy_detectors_off": off,
+            "benchmark_accuracy_detectors_on": on,
+            "benchmark_accuracy_drop_points": 100.0 * (off - on),
+            "benchmark_false_unknown_rate": float((b["false_unknown"] * st).sum() / max(st.sum(), 1)),
+            "benchmark_novelty_share": float((b["novelty_share"] * n).sum() / max(n.sum(), 1)),
+            "benchmark_sensor_share": float((b["sensor_share"] * n).sum() / max(n.sum(), 1)),
+        }
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers (false-unknown rate, accuracy on / off, per-fault rows)."""
@@ -410,6 +484,7 @@ class FaultScore:
             return {
                 "strategy": self.strategy,
                 "filtered": self.filtered,
+                **self.bench_summary(),
                 "faults": self.table.to_dict(orient="records"),
             }
         steady = self.nine["steady_samples"].sum()
@@ -425,6 +500,7 @@ class FaultScore:
             "accuracy_detectors_off": acc_off,
             "accuracy_detectors_on": acc_on,
             "accuracy_drop_points": 100.0 * (acc_off - acc_on),
+            **self.bench_summary(),
             "faults": self.table.to_dict(orient="records"),
         }
 
@@ -486,6 +562,7 @@ def score_faults(
     ports: bool = True,
     nine: bool = True,
     config: Any = None,
+    benchmark_seeds: Sequence[int] = (),
 ) -> FaultScore:
     """Score the detectors on the fault family and on nine-condition runs (test seeds).
 
@@ -510,6 +587,10 @@ def score_faults(
         Also score the nine-condition runs (false unknowns, accuracy).
     config : DiagnosisConfig, optional
         Diagnose with this configuration (as given to :func:`calibrate_detectors`).
+    benchmark_seeds : sequence of int
+        Also score the diagnosis benchmark's scenarios of these (test) seeds
+        (:func:`benchmark_runs`): the nine-condition accuracy with the detectors on and off
+        (:attr:`FaultScore.bench`).
 
     Returns
     -------
@@ -601,6 +682,39 @@ def score_faults(
         )
         if progress is not None:
             progress(f"nine conditions seed {seed}: false unknown {nine_rows[-1]['false_unknown']:.4f}")
+    bench_rows = []
+    for name, df in benchmark_runs(benchmark_seeds):
+        df = df.drop(columns=drop_cols)
+        chk = check_diagnosis(
+            df, strategy, novelty=settings.novelty, isolation=settings.isolation, drop=drop, **path_kw, **kw
+        )
+        off = (
+            _diagnose_config(df, config, **kw)
+            if config is not None
+            else diagnose(df, strategy, filtered=filtered, **kw)
+        )
+        t, cond = df["t"].to_numpy(), df["condition"].to_numpy()
+        fs = 1.0 / float(np.median(np.diff(t)))
+        scored = off.scored()
+        steady = _steady_mask(t, df["omega_cmd"].to_numpy(), cond, fs) & scored
+        flagged = chk.unknown | (chk.sensor_fault != "")
+        nov_u = chk.novelty.unknown if chk.novelty is not None else np.zeros(t.shape[0], dtype=bool)
+        bench_rows.append(
+            {
+                "scenario": name,
+                "scored_samples": int(scored.sum()),
+                "steady_samples": int(steady.sum()),
+                "accuracy_off": float(np.mean(off.decision[scored] == cond[scored])) if scored.any() else math.nan,
+                "accuracy_on": float(np.mean(chk.decision[scored] == cond[scored])) if scored.any() else math.nan,
+                "false_unknown": float(flagged[steady].mean()) if steady.any() else 0.0,
+                "novelty_share": float(nov_u[scored].mean()) if scored.any() else 0.0,
+                "sensor_share": float((chk.sensor_fault[scored] != "").mean()) if scored.any() else 0.0,
+            }  # fmt: skip
+        )
+        if progress is not None:
+            r = bench_rows[-1]
+            progress(f"benchmark {name}: accuracy off {r['accuracy_off']:.4f} on {r['accuracy_on']:.4f}")
     return FaultScore(
-        cases=cases, table=table, nine=pd.DataFrame(nine_rows), settings=settings, strategy=strategy, filtered=filtered
-    )
+        cases=cases, table=table, nine=pd.DataFrame(nine_rows), settings=settings, strategy=strategy,
+        filtered=filtered, bench=pd.DataFrame(bench_rows),
+    )  # fmt: skip
