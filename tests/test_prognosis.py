@@ -219,3 +219,110 @@ def test_orifice_coordinate_predicts_a_closing_throttle():
     true_remaining = t_cross - ori.t
     assert ori.predict().remaining_s == pytest.approx(true_remaining, rel=0.03)
     assert ident.predict().remaining_s > 1.3 * true_remaining
+
+
+# --- leakage: the leak-orifice coordinate and the power model -------------------------------------
+
+
+def _law():
+    from ehafdd.degradation import leakage_orifice_law
+
+    return leakage_orifice_law()
+
+
+def _pct_through_orifice(law, k):
+    """Leakage % at the reference point with an extra orifice leak K sqrt(dP), solved on the velocity
+    by bisection of the flow balance (an independent route to the coordinate's own Newton inverse)."""
+    from scipy.optimize import brentq
+
+    a1, a2, a3 = law.friction
+    A = law.piston_area
+
+    def balance(v):
+        dp = (a1 * v * v + a2 * v + a3) / A
+        return (
+            law.pump_displacement * law.speed_rad_s
+            - A * v
+            - law.normal_leakage * dp
+            - law.normal_offset
+            - k * np.sqrt(dp)
+        )
+
+    v = brentq(balance, 0.0, 2.0 * law.normal_velocity, xtol=1e-15)
+    return 100.0 * (1.0 - v / law.normal_velocity)
+
+
+def test_leak_orifice_coordinate_round_trip_by_finite_differences():
+    """z = K(y)/K(y*): 0 at no leak, 1 at the threshold, inverted, sd and dy/dz by finite differences."""
+    law = _law()
+    s = PrognosisSettings(threshold=50.0, transform="leak-orifice", leak_law=law)
+    assert s.to_tracked(0.0, 0.0)[0] == pytest.approx(0.0, abs=1e-12)
+    assert s.to_tracked(50.0, 0.0)[0] == pytest.approx(1.0, rel=1e-12)
+    for y in (0.5, 5.0, 20.0, 50.0, 80.0):
+        z, zsd = s.to_tracked(y, 2.0)
+        back, dydz = s.from_tracked(z)
+        assert back == pytest.approx(y, rel=1e-10)
+        eps = 1e-5
+        num = (s.to_tracked(y + eps, 0.0)[0] - s.to_tracked(y - eps, 0.0)[0]) / (2 * eps)
+        assert zsd == pytest.approx(2.0 * num, rel=1e-6)
+        assert dydz == pytest.approx(1.0 / num, rel=1e-6)
+        # the percentage of the open area K, solved independently from the flow balance
+        k = law.area(y)[0]
+        assert _pct_through_orifice(law, k) == pytest.approx(y, rel=1e-9)
+    with pytest.raises(ParameterError, match="leak_law"):
+        PrognosisSettings(transform="leak-orifice")
+    with pytest.raises(ParameterError, match="power_exponents"):
+        PrognosisSettings(power_exponents=(0.5,))
+
+
+def test_leak_orifice_coordinate_is_the_rig_needle_valve_area():
+    """The rig's own steady states (its needle valve, pump cross-port leakage and laminar transitions,
+    none of them in the coordinate) along a linear valve ramp 2.7 -> 1.7 V (leakage 1-77 %): the
+    coordinate is proportional to the valve's open area within 2 % (measured 1.6 %), and z^(1/p) with
+    the valve's exponent p is a straight line in the voltage within 0.5 % of its range (measured 0.27 %)."""
+    from ehafdd.plant import rig_steady_state
+    from ehafdd.plant.rig import RigParams
+
+    law = _law()
+    s = PrognosisSettings(threshold=50.0, transform="leak-orifice", leak_law=law)
+    r = RigParams()
+    vn = rig_steady_state(94.25, 10.0, 0.0, rig=r).velocity_m_s
+    volts = np.linspace(2.7, 1.7, 11)
+    pct = np.array([100 * (1 - rig_steady_state(94.25, float(v), 0.0, rig=r).velocity_m_s / vn) for v in volts])
+    z = np.array([s.to_tracked(p, 0.0)[0] for p in pct])
+    ratio = z / r.leak_area_m2(volts)
+    assert ratio.max() / ratio.min() - 1.0 < 0.02
+    u = z ** (1.0 / r.leak_valve_exponent)
+    fit = np.polyval(np.polyfit(volts, u, 1), volts)
+    assert np.max(np.abs(u - fit)) < 0.005 * (u.max() - u.min())
+
+
+def test_power_model_learns_the_exponent_and_predicts_the_crossing():
+    """An orifice leak whose open area grows as ((t - t0)/T)^3 (a needle valve on a linear ramp):
+    the percentage comes from the independent flow-balance solve; the power model's weights favour
+    p = 3 and the predicted crossing at t0 + T is within 3 % of the remaining time."""
+    law = _law()
+    s = PrognosisSettings(
+        threshold=50.0,
+        detection_level=10.0,
+        transform="leak-orifice",
+        leak_law=law,
+        models=("power",),
+        start_level=2.0,
+        level_noise=1e-4,
+    )
+    k_thr = law.area(50.0)[0]
+    t0, T = 20.0, 60.0
+    tr = DegradationTracker(s)
+    rng = np.random.default_rng(1)
+    t_now = t0 + 0.6 * T
+    for t in np.arange(0.0, t_now, 0.5):
+        kk = k_thr * max((t - t0) / T, 0.0) ** 3
+        tr.update(float(t), _pct_through_orifice(law, kk) + 0.05 * rng.standard_normal(), 0.05)
+    w = dict(zip(s.power_exponents, tr.weights, strict=True))
+    assert max(w, key=w.get) == 3.0
+    assert tr.predict().remaining_s == pytest.approx(t0 + T - tr.t, rel=0.03)
+    # before start_level nothing is tracked, so nothing is detected
+    early = DegradationTracker(s)
+    early.update(0.0, 1.0, 0.1)
+    assert np.isnan(early.level) and not early.detected

@@ -34,7 +34,14 @@ from .errors import EhafddError
 from .params import EHAParams
 from .plant import rig_steady_state, simulate
 from .plant.rig import RigParams
-from .prognosis import PrognosisScore, PrognosisSettings, PrognosisTrack, score_prognosis, track_prognosis
+from .prognosis import (
+    LeakageOrificeLaw,
+    PrognosisScore,
+    PrognosisSettings,
+    PrognosisTrack,
+    score_prognosis,
+    track_prognosis,
+)
 from .scenarios import load_scenario
 from .scenarios.growth import GrowthCase, growth_scenario
 from .severity import SeverityResult, SeveritySettings, estimate_severity
@@ -52,6 +59,8 @@ __all__ = [
     "PrognosisEvent",
     "SeverityMonitor",
     "default_prognosis_settings",
+    "leakage_orifice_law",
+    "LEAKAGE_PROGNOSIS",
 ]
 
 #: How a value the thesis withholds is shown.
@@ -67,6 +76,56 @@ GROWTH_THRESHOLDS: Mapping[str, Mapping[str, float]] = {
 }
 
 _SEVERITY_COLUMN = {"leakage": "leakage_pct_ref", "friction": "friction_force_n"}
+
+
+#: Trend settings of the leakage prognosis (chosen on the development seed of the growth
+#: family): the power model in the leak-orifice coordinate (see :func:`default_prognosis_settings`).
+LEAKAGE_PROGNOSIS: Mapping[str, Any] = {
+    "transform": "leak-orifice",
+    "models": ("power",),
+    "power_exponents": (1.0, 2.0, 3.0, 4.0),
+    "start_level_fraction": 0.04,
+}
+
+
+def leakage_orifice_law(params: EHAParams | None = None, speed_rad_s: float | None = None) -> LeakageOrificeLaw:
+    """The leak-orifice map of a parameter set at the reference speed of ``leakage_pct_ref``.
+
+    Parameters
+    ----------
+    params : EHAParams, optional
+        Parameter set (actuator, normal leakage and normal friction; default: thesis).
+    speed_rad_s : float, optional
+        Reference pump speed (default: that of ``leakage_pct_ref``, 94.25 rad/s).
+
+    References
+    ----------
+    Thesis eqs. (5-9), (5-10), (6-2), (6-4).
+    """
+    from .severity import REFERENCE_SPEED_RAD_S, SeverityModel, steady_velocity
+
+    md = SeverityModel.from_params(params)
+    w = float(REFERENCE_SPEED_RAD_S if speed_rad_s is None else speed_rad_s)
+    fr = np.asarray(md.friction_family[0], dtype=float)
+    vn = float(
+        steady_velocity(
+            w,
+            md.normal_leakage_m3_per_s_pa,
+            md.normal_offset_m3_per_s,
+            fr,
+            md.pump_displacement_m3_per_rad,
+            md.piston_area_m2,
+        )
+    )
+    return LeakageOrificeLaw(
+        pump_displacement=md.pump_displacement_m3_per_rad,
+        piston_area=md.piston_area_m2,
+        normal_leakage=md.normal_leakage_m3_per_s_pa,
+        normal_offset=md.normal_offset_m3_per_s,
+        friction=(float(fr[0]), float(fr[1]), float(fr[2])),
+        speed_rad_s=w,
+        normal_velocity=vn,
+    )
 
 
 def default_prognosis_settings(
@@ -99,7 +158,16 @@ def default_prognosis_settings(
     thr = float(g["threshold"] if threshold is None else threshold)
     det = g["detection_level"] * thr / g["threshold"]
     if fault == "leakage":
-        return PrognosisSettings(threshold=thr, detection_level=det)
+        lp = LEAKAGE_PROGNOSIS
+        return PrognosisSettings(
+            threshold=thr,
+            detection_level=det,
+            transform=str(lp["transform"]),
+            leak_law=leakage_orifice_law(params),
+            models=tuple(lp["models"]),
+            power_exponents=tuple(lp["power_exponents"]),
+            start_level=float(lp["start_level_fraction"]) * thr,
+        )
     from .severity import FRICTION_REFERENCE_VELOCITY_M_S, SeverityModel
 
     base = float(SeverityModel.from_params(params).normal_friction(FRICTION_REFERENCE_VELOCITY_M_S))

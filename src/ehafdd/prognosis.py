@@ -22,7 +22,19 @@ The trend models run on the series normalised by the threshold, or, for a force 
 pushed through a throttling orifice (the friction fault of the thesis's rig), in the *orifice
 coordinate* :math:`z = 2 - \sqrt{(y^* - b)/(y - b)}`, an affine function of the orifice's open
 area (eq. 5-9: the pressure drop grows as the inverse square of the area), in which a valve that
-closes steadily gives a straight line instead of a blow-up.
+closes steadily gives a straight line instead of a blow-up.  A leakage percentage is tracked
+in the *leak-orifice coordinate* (:class:`LeakageOrificeLaw`): the open area of a sharp-edged
+orifice between the chambers that loses that share of the pump flow at the reference
+operating point, computed from the parameter file's model, normalised to 1 at the threshold.
+
+A valve or a worn gap rarely opens linearly in time: a needle valve closing at a steady rate
+opens its area as a power of its travel (about the cube for the rig's valve; a laminar gap
+passes a flow that grows as the cube of its width).  The ``power`` model therefore tracks
+:math:`u = z^{1/p}` with the linear (Wiener with drift) model, for each exponent :math:`p`
+of ``power_exponents``, and the exponents are weighted by their evidence like the other models
+(Bayesian averaging over the unknown exponent): a power law :math:`z = k (t - t_0)^p` from an
+onset :math:`t_0` is a straight line in :math:`u`.  The power filters start once the level
+exceeds ``start_level`` (before, :math:`z^{1/p}` of a noisy zero carries no trend).
 
 Scores (standard prognostics metrics, Saxena et al. 2008/2010):
 
@@ -60,6 +72,7 @@ from .errors import EhafddError, ParameterError
 
 __all__ = [
     "PrognosisSettings",
+    "LeakageOrificeLaw",
     "Prognosis",
     "DegradationTracker",
     "PrognosisTrack",
@@ -71,11 +84,131 @@ __all__ = [
 ]
 
 
-MODELS = ("linear", "quadratic", "exponential")
+MODELS = ("linear", "quadratic", "exponential", "power")
+#: Models run when none are named.
+DEFAULT_MODELS = ("linear", "quadratic", "exponential")
 #: Coordinates in which the trend models run (see :class:`PrognosisSettings`).
-TRANSFORMS = ("identity", "orifice")
+TRANSFORMS = ("identity", "orifice", "leak-orifice")
 #: Floor of the excess over the baseline in the orifice coordinate (fraction of the threshold's).
 _ORIFICE_FLOOR = 1e-2
+
+
+@dataclass(frozen=True)
+class LeakageOrificeLaw:
+    r"""Leakage percentage at a reference operating point <-> open area of an orifice leak.
+
+    The actuator of the parameter file (eq. 6-4 in steady state, normal leakage law eq. 5-10,
+    friction law eq. 6-2) runs at the pump speed :math:`\omega_r`.  A leakage percentage
+    :math:`y` means the piston runs at :math:`v = v_n (1 - y/100)`; the friction then holds
+    :math:`\Delta P = F_f(v)/A` and the flow balance leaves the excess flow
+    :math:`Q_x = D_p\omega_r - A v - L_{t,n}\Delta P - Q_{L0,n}` to the leak.  Through a
+    sharp-edged orifice (eq. 5-9), :math:`Q_x = C_d A_o \sqrt{2/\rho}\sqrt{\Delta P}`, so
+
+    .. math:: K(y) = Q_x / \sqrt{\Delta P} \;\propto\; A_o
+
+    is the open area up to the constant :math:`C_d\sqrt{2/\rho}`, whatever that constant is.
+    It assumes: the extra leak is one orifice between the chambers (not a laminar path, whose
+    flow would go as :math:`\Delta P`), the friction is the parameter file's normal law, and
+    the percentage is defined at the reference speed (``leakage_pct_ref``).  :math:`K` grows
+    monotonically with :math:`y` for :math:`0 \le y \le 100`.
+
+    Parameters
+    ----------
+    pump_displacement : float
+        :math:`D_p` [m^3/rad].
+    piston_area : float
+        :math:`A` [m^2].
+    normal_leakage : float
+        :math:`L_{t,n}` [m^3/(s Pa)].
+    normal_offset : float
+        :math:`Q_{L0,n}` [m^3/s].
+    friction : tuple of float
+        :math:`(a_1, a_2, a_3)` of eq. (6-2), the normal friction law.
+    speed_rad_s : float
+        Reference pump speed :math:`\omega_r` [rad/s].
+    normal_velocity : float
+        :math:`v_n`, the steady velocity of the normal actuator at :math:`\omega_r` [m/s]
+        (:func:`ehafdd.severity.steady_velocity`).
+
+    References
+    ----------
+    Thesis eqs. (5-9), (5-10), (6-2), (6-4); Table 6-20 (the leakage percentage).
+    """
+
+    pump_displacement: float
+    piston_area: float
+    normal_leakage: float
+    normal_offset: float
+    friction: tuple[float, float, float]
+    speed_rad_s: float
+    normal_velocity: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "friction", tuple(float(c) for c in self.friction))
+        vals = (
+            self.pump_displacement,
+            self.piston_area,
+            self.normal_leakage,
+            self.normal_offset,
+            self.speed_rad_s,
+            self.normal_velocity,
+            *self.friction,
+        )
+        if len(self.friction) != 3 or not all(np.isfinite(v) for v in vals):
+            raise ParameterError(f"LeakageOrificeLaw needs finite constants and (a1, a2, a3), got {self!r}")
+        if not (self.pump_displacement > 0 and self.piston_area > 0 and self.normal_velocity > 0):
+            raise ParameterError("LeakageOrificeLaw: displacement, area and normal velocity must be > 0")
+        if not (self.friction[2] > 0 and self.normal_leakage >= 0):
+            raise ParameterError("LeakageOrificeLaw: the Coulomb friction a3 must be > 0 and the leakage >= 0")
+        if not self.area(0.0)[1] > 0 or not self.area(100.0)[1] > 0:
+            raise ParameterError("LeakageOrificeLaw: the open area does not grow with the leakage percentage")
+
+    def area(self, pct: float) -> tuple[float, float]:
+        """:math:`K(y)` [m^3/(s sqrt(Pa))] and its derivative :math:`dK/dy`.
+
+        Parameters
+        ----------
+        pct : float
+            Leakage percentage at the reference speed (clipped to 0..100).
+        """
+        a1, a2, a3 = self.friction
+        A, vn = self.piston_area, self.normal_velocity
+        y = min(max(float(pct), 0.0), 100.0)
+        v = vn * (1.0 - y / 100.0)
+        dp = (a1 * v * v + a2 * v + a3) / A
+        ddp = (2.0 * a1 * v + a2) / A
+        q = self.pump_displacement * self.speed_rad_s - A * v - self.normal_leakage * dp - self.normal_offset
+        dq = -A - self.normal_leakage * ddp
+        r = float(np.sqrt(dp))
+        k = q / r
+        dk_dv = dq / r - 0.5 * q * ddp / (dp * r)
+        return k, -dk_dv * vn / 100.0
+
+    def percentage(self, k: float) -> float:
+        """Inverse of :meth:`area`: the percentage whose open area is ``k`` (0 / 100 beyond the range).
+
+        Parameters
+        ----------
+        k : float
+            :math:`K` [m^3/(s sqrt(Pa))].
+        """
+        lo, hi = 0.0, 100.0
+        if k <= self.area(lo)[0]:
+            return lo
+        if k >= self.area(hi)[0]:
+            return hi
+        y = 50.0
+        for _ in range(100):  # Newton inside a shrinking bracket (K is increasing in y)
+            f, d = self.area(y)
+            if abs(f - k) <= 1e-15 * abs(k) or hi - lo < 1e-13:
+                break
+            if f > k:
+                hi = y
+            else:
+                lo = y
+            step = y - (f - k) / d if d > 0 else 0.5 * (lo + hi)
+            y = step if lo < step < hi else 0.5 * (lo + hi)
+        return y
 
 
 @dataclass(frozen=True)
@@ -91,9 +224,10 @@ class PrognosisSettings:
         Severity at which the actuator must come out (same unit as the series, e.g. %); > 0.
     detection_level : float
         Prognoses are issued only once the tracked level exceeds this.
-    models : tuple of {'linear', 'quadratic', 'exponential'}
+    models : tuple of {'linear', 'quadratic', 'exponential', 'power'}
         Degradation models run side by side and weighted by their recent predictive
-        likelihood (one model: no weighting).
+        likelihood (one model: no weighting); ``power`` stands for one filter per exponent
+        of ``power_exponents``.
     interval_s : float
         Spacing of the decimated severity series [s].
     level_noise : float
@@ -122,18 +256,26 @@ class PrognosisSettings:
         excess force over the baseline grows as the inverse square of the orifice's open
         area, so ``z`` is an affine function of the open area (z = 1 at the threshold) and a
         valve closing steadily makes it grow linearly in time, where ``y`` itself blows up.
+        ``leak-orifice``: for a leakage percentage, ``z = K(y) / K(y*)`` with ``K`` the open
+        area of an orifice leak that loses that share of the pump flow (``leak_law``).
     baseline : float
         ``b`` of the orifice coordinate: the severity of the unfaulted actuator (below the
         threshold).
+    leak_law : LeakageOrificeLaw, optional
+        The map of the ``leak-orifice`` coordinate (required by it).
+    power_exponents : tuple of float
+        Exponents p >= 1 of the ``power`` model (one linear filter on z^(1/p) each).
+    start_level : float
+        The ``power`` filters start with the first point above this level (series unit).
 
     References
     ----------
-    Thesis eq. (5-9) (orifice flow, for the orifice coordinate).
+    Thesis eq. (5-9) (orifice flow, for the orifice coordinates).
     """
 
     threshold: float = 50.0
     detection_level: float = 5.0
-    models: tuple[str, ...] = MODELS
+    models: tuple[str, ...] = DEFAULT_MODELS
     interval_s: float = 0.5
     level_noise: float = 2e-3
     slope_noise: float = 2e-4
@@ -147,6 +289,9 @@ class PrognosisSettings:
     seed: int = 0
     transform: str = "identity"
     baseline: float = 0.0
+    leak_law: LeakageOrificeLaw | None = None
+    power_exponents: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
+    start_level: float = 0.0
 
     def __post_init__(self) -> None:
         models = tuple(self.models) if not isinstance(self.models, str) else (self.models,)
@@ -175,6 +320,18 @@ class PrognosisSettings:
             raise ParameterError(f"PrognosisSettings.transform must be one of {TRANSFORMS}, got {self.transform!r}")
         if not np.isfinite(self.baseline):
             raise ParameterError(f"PrognosisSettings.baseline must be finite, got {self.baseline!r}")
+        if self.transform == "leak-orifice" and not isinstance(self.leak_law, LeakageOrificeLaw):
+            raise ParameterError("PrognosisSettings.transform 'leak-orifice' needs a LeakageOrificeLaw as leak_law")
+        if self.transform == "leak-orifice" and not 0.0 < self.threshold < 100.0:
+            raise ParameterError(
+                f"PrognosisSettings.threshold must be a percentage in (0, 100), got {self.threshold!r}"
+            )
+        exps = tuple(float(p) for p in self.power_exponents)
+        object.__setattr__(self, "power_exponents", exps)
+        if not exps or not all(np.isfinite(p) and 1.0 <= p <= 10.0 for p in exps):
+            raise ParameterError(f"PrognosisSettings.power_exponents must be in [1, 10], got {self.power_exponents!r}")
+        if not np.isfinite(self.start_level):
+            raise ParameterError(f"PrognosisSettings.start_level must be finite, got {self.start_level!r}")
         if self.transform == "orifice" and not self.baseline < self.threshold:
             raise ParameterError(
                 f"PrognosisSettings.baseline ({self.baseline!r}) must be below the threshold ({self.threshold!r})"
@@ -193,6 +350,11 @@ class PrognosisSettings:
         thr = self.threshold
         if self.transform == "identity":
             return y / thr, sd / thr
+        if self.transform == "leak-orifice":
+            law = self._law()
+            k_thr = law.area(thr)[0]
+            k, dk = law.area(y)
+            return k / k_thr, dk * sd / k_thr
         span = thr - self.baseline
         ex = max(y - self.baseline, _ORIFICE_FLOOR * span)
         u = float(np.sqrt(span / ex))
@@ -209,9 +371,19 @@ class PrognosisSettings:
         thr = self.threshold
         if self.transform == "identity":
             return z * thr, thr
+        if self.transform == "leak-orifice":
+            law = self._law()
+            k_thr = law.area(thr)[0]
+            y = law.percentage(z * k_thr)
+            return y, k_thr / law.area(y)[1]
         span = thr - self.baseline
         u = max(2.0 - z, float(np.sqrt(1.0 / 1e6)))  # z >= 2 is an infinitely closed orifice: cap
         return self.baseline + span / (u * u), 2.0 * span / u**3
+
+    def _law(self) -> LeakageOrificeLaw:
+        if self.leak_law is None:  # guarded in __post_init__
+            raise ParameterError("PrognosisSettings.leak_law is not set")
+        return self.leak_law
 
     def replace(self, **changes: Any) -> PrognosisSettings:
         """Copy with fields replaced."""
@@ -284,14 +456,17 @@ def format_prognosis(p: Prognosis, unit: str = "%", quantity: str = "leakage") -
 class _TrendFilter:
     """Kalman filter of one degradation model on the tracked series z (threshold at z = 1)."""
 
-    def __init__(self, model: str, s: PrognosisSettings) -> None:
+    def __init__(self, model: str, s: PrognosisSettings, exponent: float = 1.0) -> None:
         self.model = model
         self.s = s
         self.log = model == "exponential"
+        self.power = float(exponent) if model == "power" else 1.0
         self.n = 3 if model == "quadratic" else 2
         self.x = np.zeros(self.n)
         self.P = np.diag([1.0, 1e-2, 1e-4][: self.n])
         self.started = False
+        # the power filters start above start_level (in the tracked coordinate)
+        self.z_start = s.to_tracked(s.start_level, 0.0)[0] if model == "power" else -np.inf
 
     def _transition(self, dt: float) -> tuple[NDArray, NDArray]:
         s = self.s
@@ -315,10 +490,17 @@ class _TrendFilter:
         if self.log:
             zz = max(z, floor)
             return float(np.log(zz)), (max(sd, floor) / zz) ** 2, -float(np.log(zz))
+        if self.power != 1.0:
+            zz = max(z, floor)
+            u = float(zz ** (1.0 / self.power))
+            du = u / (self.power * zz)  # du/dz
+            return u, (du * max(sd, floor)) ** 2, float(np.log(du))
         return z, max(sd, floor) ** 2, 0.0
 
-    def update(self, dt: float | None, z: float, sd: float) -> float:
-        """Add a point; returns its one-step predictive log-likelihood in z units."""
+    def update(self, dt: float | None, z: float, sd: float) -> float | None:
+        """Add a point; returns its one-step predictive log-likelihood in z units (None: not started)."""
+        if not self.started and not z >= self.z_start:
+            return None
         y, r, log_jac = self._observe(z, sd)
         if not self.started:
             self.x[0] = y
@@ -344,9 +526,15 @@ class _TrendFilter:
     def level(self) -> tuple[float, float, float]:
         """(level, sd, slope) in normalised units."""
         lv, sd, sl = float(self.x[0]), float(np.sqrt(max(self.P[0, 0], 0.0))), float(self.x[1])
+        if not self.started:
+            return np.nan, np.nan, np.nan
         if self.log:
             e = float(np.exp(lv))
             return e, e * sd, e * sl
+        if self.power != 1.0:
+            u = max(lv, 0.0)
+            dz = self.power * u ** (self.power - 1.0)
+            return u**self.power, dz * sd, dz * sl
         return lv, sd, sl
 
     def draw_remaining(self, n: int, rng: np.random.Generator) -> NDArray[np.float64]:
@@ -406,7 +594,10 @@ class DegradationTracker:
 
     def __init__(self, settings: PrognosisSettings | None = None) -> None:
         self.settings = PrognosisSettings() if settings is None else settings
-        self.filters = [_TrendFilter(m, self.settings) for m in self.settings.models]
+        s = self.settings
+        self.filters = [
+            _TrendFilter(m, s, p) for m in s.models for p in (s.power_exponents if m == "power" else (1.0,))
+        ]
         self.log_evidence = np.zeros(len(self.filters))
         self.t: float | None = None
         self.n_updates = 0
@@ -415,9 +606,13 @@ class DegradationTracker:
 
     @property
     def weights(self) -> NDArray[np.float64]:
-        """Current model weights (sum to 1), in the order of ``settings.models``."""
-        le = self.log_evidence - np.max(self.log_evidence)
-        w = np.exp(le)
+        """Current model weights (sum to 1), in the order of ``settings.models`` (``power``: one
+        per exponent); a filter that has not started has weight 0."""
+        on = np.array([f.started for f in self.filters])
+        if not on.any():
+            return np.full(len(self.filters), 1.0 / len(self.filters))
+        le = np.where(on, self.log_evidence, -np.inf)
+        w = np.exp(le - np.max(le))
         return w / w.sum()
 
     @property
@@ -426,7 +621,10 @@ class DegradationTracker:
         if self.t is None:
             return float("nan")
         lv = np.array([f.level[0] for f in self.filters])
-        return self.settings.from_tracked(float(self.weights @ lv))[0]
+        w = self.weights
+        if not np.isfinite(lv[w > 0]).all():
+            return float("nan")
+        return self.settings.from_tracked(float(w[w > 0] @ lv[w > 0]))[0]
 
     def update(self, t: float, y: float, sd: float = 0.0) -> None:
         """Add one point of the severity series (NaN points are skipped).
@@ -449,10 +647,10 @@ class DegradationTracker:
                 raise EhafddError(f"prognosis: time must increase, got {t} after {self.t}")
         else:
             dt = None
-        lls = np.array([f.update(dt, z, zsd) for f in self.filters])
-        if dt is not None:
+        out = [f.update(dt, z, zsd) for f in self.filters]
+        if dt is not None and all(ll is not None for ll in out):
             forget = float(np.exp(-dt / self.settings.evidence_memory_s))
-            self.log_evidence = forget * self.log_evidence + lls
+            self.log_evidence = forget * self.log_evidence + np.array(out, dtype=float)
         self.t = float(t)
         self.n_updates += 1
         self.detected = self.detected or self.level > self.settings.detection_level
@@ -465,6 +663,9 @@ class DegradationTracker:
             return Prognosis(np.nan, np.nan, np.nan, np.nan, np.nan, np.nan, np.nan, thr)
         w = self.weights
         lv = np.array([f.level for f in self.filters])
+        if not np.isfinite(lv[w > 0]).all():
+            return Prognosis(self.t, np.nan, np.nan, np.nan, np.nan, np.nan, np.nan, thr)
+        lv = np.where(w[:, None] > 0, lv, 0.0)
         level, dydz = s.from_tracked(float(w @ lv[:, 0]))
         level_sd = float(np.sqrt(w @ (lv[:, 1] ** 2 + (lv[:, 0] - w @ lv[:, 0]) ** 2))) * dydz
         slope = float(w @ lv[:, 2]) * dydz
