@@ -32,8 +32,7 @@ sample with an active disturbance condition -1: not scored as right or wrong.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ScenarioError
+from ._entries import TimedEntry, check_times, entry_tables
 
 __all__ = [
     "DISTURBANCE_KINDS",
@@ -62,7 +62,7 @@ _MAX = {"load": 1.0e5, "external_leak_laminar": 1.0e-9, "external_leak_orifice":
 
 
 @dataclass(frozen=True)
-class Disturbance:
+class Disturbance(TimedEntry):
     """One actuator disturbance outside the nine conditions.
 
     Parameters
@@ -101,17 +101,7 @@ class Disturbance:
                 f"disturbance: kind: unknown kind {self.kind!r}{suggest(str(self.kind), DISTURBANCE_KINDS)}"
                 f" (allowed: {', '.join(DISTURBANCE_KINDS)})"
             )
-        for name in ("start_s", "value", "duration_s", "ramp_s"):
-            v = getattr(self, name)
-            if v is None and name == "duration_s":
-                continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ScenarioError(f"{where}: {name}: must be a finite number, got {v!r}")
-            object.__setattr__(self, name, float(v))
-        if self.start_s < 0:
-            raise ScenarioError(f"{where}: start_s: must be >= 0, got {self.start_s:g}")
-        if self.duration_s is not None and self.duration_s <= 0:
-            raise ScenarioError(f"{where}: duration_s: must be > 0, got {self.duration_s:g}")
+        check_times(self, where, ("start_s", "value", "duration_s", "ramp_s"), optional=("duration_s",))
         if self.ramp_s < 0:
             raise ScenarioError(f"{where}: ramp_s: must be >= 0, got {self.ramp_s:g}")
         if self.ramp_s > 0 and self.kind != "load":
@@ -125,11 +115,6 @@ class Disturbance:
         lo = -lim if self.kind == "load" else 0.0
         if not lo <= self.value <= lim:
             raise ScenarioError(f"{where}: value: must be in [{lo:g}, {lim:g}], got {self.value:g}")
-
-    @property
-    def end_s(self) -> float:
-        """End time [s] (inf without a duration)."""
-        return math.inf if self.duration_s is None else self.start_s + self.duration_s
 
 
 def parse_disturbances(src: str, data: Any) -> tuple[Disturbance, ...]:
@@ -146,23 +131,8 @@ def parse_disturbances(src: str, data: Any) -> tuple[Disturbance, ...]:
     -------
     tuple of Disturbance
     """
-    if data is None:
-        return ()
-    if not isinstance(data, list | tuple):
-        raise ScenarioError(f"{src}: disturbance: must be an array of tables ([[disturbance]])")
-    from ..params import suggest
-
     out = []
-    for i, d in enumerate(data):
-        where = f"{src}: disturbance[{i}]"
-        if not isinstance(d, Mapping):
-            raise ScenarioError(f"{where}: must be a table")
-        for k in d:
-            if k not in _KEYS:
-                raise ScenarioError(f"{where}.{k}: unknown key{suggest(str(k), sorted(_KEYS))}")
-        for k in ("kind", "start_s", "value"):
-            if k not in d:
-                raise ScenarioError(f"{where}: missing key {k!r}")
+    for where, d in entry_tables(src, "disturbance", data, _KEYS, ("kind", "start_s", "value")):
         kind = d["kind"]
         if kind != "external_leak":
             for k in ("chamber", "law"):

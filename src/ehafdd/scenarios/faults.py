@@ -21,12 +21,11 @@ The run's ``true_sensor_fault`` column names the faulty sensor while a fault is 
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ScenarioError
+from ._entries import TimedEntry, check_times, entry_tables
 
 __all__ = ["SENSOR_NAMES", "SENSOR_FAULT_KINDS", "SensorFault", "parse_sensor_faults"]
 
@@ -38,7 +37,7 @@ _KEYS = {"sensor", "kind", "start_s", "value", "duration_s"}
 
 
 @dataclass(frozen=True)
-class SensorFault:
+class SensorFault(TimedEntry):
     """One injected sensor fault.
 
     Parameters
@@ -70,26 +69,11 @@ class SensorFault:
             raise ScenarioError(f"{where}: kind must be one of {', '.join(SENSOR_FAULT_KINDS)}, got {self.kind!r}")
         if self.kind == "glitch" and self.sensor != "position":
             raise ScenarioError(f"{where}: kind 'glitch' applies to the position encoder only")
-        for name in ("start_s", "value", "duration_s"):
-            v = getattr(self, name)
-            if v is None:
-                continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ScenarioError(f"{where}: {name}: must be a finite number, got {v!r}")
-            object.__setattr__(self, name, float(v))
-        if self.start_s < 0:
-            raise ScenarioError(f"{where}: start_s: must be >= 0, got {self.start_s:g}")
-        if self.duration_s is not None and self.duration_s <= 0:
-            raise ScenarioError(f"{where}: duration_s: must be > 0, got {self.duration_s:g}")
+        check_times(self, where, ("start_s", "value", "duration_s"), optional=("value", "duration_s"))
         if self.value is None and self.kind not in ("stuck", "dropout"):
             raise ScenarioError(f"{where}: value: required for kind {self.kind!r}")
         if self.kind == "noise" and self.value is not None and self.value < 1:
             raise ScenarioError(f"{where}: value: the noise factor must be >= 1, got {self.value:g}")
-
-    @property
-    def end_s(self) -> float:
-        """End time [s] (inf without a duration)."""
-        return math.inf if self.duration_s is None else self.start_s + self.duration_s
 
 
 def parse_sensor_faults(src: str, data: Any) -> tuple[SensorFault, ...]:
@@ -106,21 +90,8 @@ def parse_sensor_faults(src: str, data: Any) -> tuple[SensorFault, ...]:
     -------
     tuple of SensorFault
     """
-    if data is None:
-        return ()
-    if not isinstance(data, list | tuple):
-        raise ScenarioError(f"{src}: sensor_fault: must be an array of tables ([[sensor_fault]])")
     out = []
-    for i, d in enumerate(data):
-        where = f"{src}: sensor_fault[{i}]"
-        if not isinstance(d, Mapping):
-            raise ScenarioError(f"{where}: must be a table")
-        for k in d:
-            if k not in _KEYS:
-                raise ScenarioError(f"{where}.{k}: unknown key (allowed: {', '.join(sorted(_KEYS))})")
-        for k in ("sensor", "kind", "start_s"):
-            if k not in d:
-                raise ScenarioError(f"{where}: missing key {k!r}")
+    for where, d in entry_tables(src, "sensor_fault", data, _KEYS, ("sensor", "kind", "start_s")):
         try:
             out.append(
                 SensorFault(
