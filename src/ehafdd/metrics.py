@@ -57,6 +57,7 @@ __all__ = [
     "mean_correct_probability",
     "rmse",
     "change_points",
+    "first_held",
     "SwitchDelay",
     "switch_delays",
     "argmax_decisions",
@@ -221,8 +222,33 @@ def change_points(true_condition: ArrayLike) -> NDArray[np.int64]:
     return np.flatnonzero(c[1:] != c[:-1]).astype(np.int64) + 1
 
 
-def _first_held(ok: NDArray[np.bool_], hold: int) -> int:
-    """First index i with ok[i:i+hold] all True (-1 if none)."""
+def first_held(ok: ArrayLike, hold: int) -> int:
+    """First index ``i`` with ``ok[i:i+hold]`` all True (-1 if none).
+
+    The start of the first run of at least ``hold`` consecutive True values: the sample
+    from which a decision has held for ``hold`` samples (the delays of :func:`switch_delays`
+    and of the benchmark's scoring).
+
+    Parameters
+    ----------
+    ok : array_like of bool, shape (T,)
+        Per-sample condition.
+    hold : int
+        Run length in samples (<= 1: the first True).
+
+    Returns
+    -------
+    int
+        The index, or -1 when no run of ``hold`` fits in ``ok``.
+
+    Examples
+    --------
+    >>> first_held([True, False, True, True, True], 3)
+    2
+    >>> first_held([True, False, True], 2)
+    -1
+    """
+    ok = np.asarray(ok, dtype=bool)
     if hold <= 1:
         idx = np.flatnonzero(ok)
         return int(idx[0]) if idx.size else -1
@@ -299,13 +325,13 @@ def switch_delays(
         e = next(b for b in bounds if b > s)
         seg = dec[s:e]
         new = int(c[s])
-        k_iso = _first_held(seg == new, hold)
+        k_iso = first_held(seg == new, hold)
         iso = float(tt[s + k_iso] - tt[s]) if k_iso >= 0 else float("nan")
         if s == 0:
             prev, det = 0, float("nan")
         else:
             prev = int(c[s - 1])
-            k_det = _first_held(seg != prev, hold)
+            k_det = first_held(seg != prev, hold)
             det = float(tt[s + k_det] - tt[s]) if k_det >= 0 else float("nan")
         out.append(SwitchDelay(float(tt[s]), prev, new, det, iso))
     return out

@@ -42,6 +42,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..metrics import first_held
+
 __all__ = ["RunScore", "score_run", "summarize", "N_BINS"]
 
 N_BINS = 10
@@ -84,18 +86,6 @@ def _segments(labels: NDArray[np.int64]) -> list[tuple[int, int, int]]:
     starts = np.concatenate([[0], ch])
     ends = np.concatenate([ch, [labels.shape[0]]])
     return [(int(a), int(b), int(labels[a])) for a, b in zip(starts, ends, strict=True)]
-
-
-def _first_held(ok: NDArray[np.bool_], hold: int) -> int:
-    """First index i with ok[i:i+hold] all True (-1 if none; the hold must fit in the segment)."""
-    if hold <= 1:
-        idx = np.flatnonzero(ok)
-        return int(idx[0]) if idx.size else -1
-    if ok.shape[0] < hold:
-        return -1
-    cs = np.concatenate([[0], np.cumsum(ok.astype(np.int64))])
-    full = np.flatnonzero(cs[hold:] - cs[:-hold] == hold)
-    return int(full[0]) if full.size else -1
 
 
 def score_run(
@@ -203,7 +193,7 @@ def score_run(
         prev = segs[i - 1][2]
         if not 1 <= c <= _N:
             continue
-        k = _first_held(dec[a:b_] == c, hold)
+        k = first_held(dec[a:b_] == c, hold)
         iso_delays.append((c, k * dt if k >= 0 else float("inf")))
         if prev == 1 and c >= 2:
             hits = np.flatnonzero(alarm[a:b_])
