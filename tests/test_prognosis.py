@@ -271,6 +271,10 @@ def test_leak_orifice_coordinate_round_trip_by_finite_differences():
         assert _pct_through_orifice(law, k) == pytest.approx(y, rel=1e-9)
     with pytest.raises(ParameterError, match="leak_law"):
         PrognosisSettings(transform="leak-orifice")
+    full = PrognosisSettings(threshold=100.0, transform="leak-orifice", leak_law=law)  # a stalled piston
+    assert full.to_tracked(100.0, 0.0)[0] == pytest.approx(1.0)
+    with pytest.raises(ParameterError, match="percentage"):
+        PrognosisSettings(threshold=120.0, transform="leak-orifice", leak_law=law)
     with pytest.raises(ParameterError, match="power_exponents"):
         PrognosisSettings(power_exponents=(0.5,))
 

@@ -322,9 +322,9 @@ class PrognosisSettings:
             raise ParameterError(f"PrognosisSettings.baseline must be finite, got {self.baseline!r}")
         if self.transform == "leak-orifice" and not isinstance(self.leak_law, LeakageOrificeLaw):
             raise ParameterError("PrognosisSettings.transform 'leak-orifice' needs a LeakageOrificeLaw as leak_law")
-        if self.transform == "leak-orifice" and not 0.0 < self.threshold < 100.0:
+        if self.transform == "leak-orifice" and not 0.0 < self.threshold <= 100.0:
             raise ParameterError(
-                f"PrognosisSettings.threshold must be a percentage in (0, 100), got {self.threshold!r}"
+                f"PrognosisSettings.threshold must be a percentage in (0, 100], got {self.threshold!r}"
             )
         exps = tuple(float(p) for p in self.power_exponents)
         object.__setattr__(self, "power_exponents", exps)
