@@ -72,6 +72,8 @@ __all__ = [
     "decide",
     "decide_samples",
     "confirm_samples",
+    "lag_samples",
+    "flush_state",
     "bank_separability_table",
     "decide_condition",
     "decide_levels",
@@ -163,10 +165,13 @@ def marginal_probabilities(
 
 
 @numba.njit(cache=True)
-def _decide(p, ok, threshold, hysteresis, confirm, evidence, dt, out, state):  # pragma: no cover - compiled
+def _decide(p, ok, threshold, hysteresis, confirm, evidence, dt, lag, out, off, state):  # pragma: no cover - compiled
     """Class index per sample (-1 = undetermined) by the rule of the module docstring.
 
     ``state`` = [decided, candidate, run length, evidence] carried between calls (-2 = nothing yet).
+    Sample k is written to ``out[off + k]``; an adopted change is also written back over
+    the first ``min(run - 1, lag)`` earlier samples of its candidate run (fixed lag: the
+    ``off`` samples before the chunk are the held-back ones of the previous calls).
     """
     T, n = p.shape
     cur = int(state[0])
@@ -204,18 +209,65 @@ def _decide(p, ok, threshold, hysteresis, confirm, evidence, dt, out, state):  #
                 adopt = run > confirm
             if adopt:
                 cur = c
+                back = min(run - 1, lag)
+                for i in range(off + k - back, off + k):
+                    out[i] = c
                 run = 0
                 ev = 0.0
-        out[k] = cur
+        out[off + k] = cur
     state[0] = cur
     state[1] = cand
     state[2] = run
     state[3] = ev
 
 
-def new_state() -> NDArray[np.float64]:
-    """Initial state of a causal decision (nothing decided yet), for chunked use of :func:`decide`."""
-    return np.array([-2.0, -2.0, 0.0, 0.0])
+def new_state(lag: int = 0) -> NDArray[np.float64]:
+    """Initial state of a causal decision (nothing decided yet), for chunked use of :func:`decide`.
+
+    Parameters
+    ----------
+    lag : int
+        Fixed lag in samples (:func:`lag_samples`); the state also holds the last ``lag``
+        decisions, not yet final, until the next call or :func:`flush_state`.
+    """
+    if isinstance(lag, bool) or int(lag) != lag or int(lag) < 0:
+        raise ParameterError(f"lag must be an integer number of samples >= 0, got {lag!r}")
+    st = np.zeros(_STATE + int(lag))
+    st[:4] = (-2.0, -2.0, 0.0, 0.0)
+    st[4] = float(lag)
+    return st
+
+
+#: Layout of a decision state: decided, candidate, run length, evidence, lag, held count, then the held decisions.
+_STATE = 6
+
+
+def flush_state(state: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The held-back decisions of a fixed-lag state (end of stream): they are final now.
+
+    At the end of a stream no later sample can date a change back, so the decisions
+    still held are the final ones; the state then holds none.
+
+    Parameters
+    ----------
+    state : ndarray
+        From :func:`new_state`, as passed to :func:`decide_samples`.
+
+    Returns
+    -------
+    ndarray of int, shape (held,)
+    """
+    _check_state(state, int(state[4]) if state.shape[0] >= _STATE else -1)
+    h = int(state[5])
+    out = state[_STATE : _STATE + h].astype(np.int64)
+    state[5] = 0.0
+    return out
+
+
+def _check_state(st: NDArray[np.float64], lag: int) -> None:
+    if not (isinstance(st, np.ndarray) and st.dtype == np.float64 and st.ndim == 1 and lag >= 0
+            and st.shape[0] == _STATE + lag and int(st[4]) == lag):  # fmt: skip
+        raise ParameterError(f"decision state must come from new_state({lag}) (the same lag in samples)")
 
 
 def decide_samples(
@@ -227,6 +279,7 @@ def decide_samples(
     sample_time: float = 1.0,
     determinable: ArrayLike | None = None,
     state: NDArray[np.float64] | None = None,
+    lag: int = 0,
 ) -> NDArray[np.int64]:
     """The decision rule with the confirmation in samples: the one Schmitt trigger of the package.
 
@@ -235,6 +288,13 @@ def decide_samples(
     (argmax with a margin) are this function.  A challenger c of the decided class d
     becomes the candidate only when ``p_c - p_d > hysteresis``; it becomes the decision
     when it has been the candidate for ``confirm + 1`` consecutive samples.
+
+    With a fixed ``lag`` of L samples an adopted change is dated back to the first
+    sample of its uninterrupted candidate run, by at most L samples: the decision of
+    sample k then depends on the probabilities up to k + L only, and is final L
+    samples after k.  With ``lag = confirm`` (and no evidence confirmation) a change
+    is dated back exactly to where its candidate began, and an excursion shorter than
+    the confirmation still changes nothing.
 
     Parameters
     ----------
@@ -253,28 +313,47 @@ def decide_samples(
     determinable : array_like of bool, shape (T,), optional
         False where no class may be named.
     state : ndarray, optional
-        From :func:`new_state`, updated in place (chunked use).
+        From :func:`new_state` with the same ``lag``, updated in place (chunked use).
+    lag : int
+        Fixed lag in samples (0: causal, each decision final at once).
 
     Returns
     -------
-    ndarray of int, shape (T,)
-        Column index, -1 where undetermined.
+    ndarray of int, shape (T,) or fewer
+        Column index, -1 where undetermined.  Without ``state`` every sample's decision
+        (the stream ends with the chunk).  With ``state`` the decisions that became
+        final: those of the samples held from the previous calls and of this chunk, less
+        the last ``lag`` samples of the stream so far, which the state holds until the
+        next call or :func:`flush_state`.  Concatenated over the chunks of a stream and
+        the final flush they equal one call on the whole stream.
     """
     a = _probs(p)
     if not sample_time > 0:
         raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
     if isinstance(confirm, bool) or int(confirm) != confirm or int(confirm) < 0:
         raise ParameterError(f"confirm must be an integer number of samples >= 0, got {confirm!r}")
-    out = np.empty(a.shape[0], dtype=np.int64)
-    ok = np.ones(a.shape[0], dtype=np.bool_) if determinable is None else np.asarray(determinable, dtype=np.bool_)
-    if ok.shape != (a.shape[0],):
-        raise ParameterError(f"determinable must have shape ({a.shape[0]},), got {ok.shape}")
-    st = new_state() if state is None else state
-    if st.shape != (4,) or st.dtype != np.float64:
-        raise ParameterError("decision state must come from new_state()")
+    if isinstance(lag, bool) or int(lag) != lag or int(lag) < 0:
+        raise ParameterError(f"lag must be an integer number of samples >= 0, got {lag!r}")
+    lag = int(lag)
+    T = a.shape[0]
+    ok = np.ones(T, dtype=np.bool_) if determinable is None else np.asarray(determinable, dtype=np.bool_)
+    if ok.shape != (T,):
+        raise ParameterError(f"determinable must have shape ({T},), got {ok.shape}")
+    batch = state is None
+    st = new_state(lag) if state is None else state
+    _check_state(st, lag)
+    h = int(st[5])
+    out = np.empty(h + T, dtype=np.int64)
+    out[:h] = st[_STATE : _STATE + h]
     _decide(a, ok, float(threshold), float(hysteresis), int(confirm), float(evidence_nat_s), float(sample_time),
-            out, st)  # fmt: skip
-    return out
+            lag, out, h, st[:4])  # fmt: skip
+    if batch:
+        return out
+    keep = min(lag, h + T)
+    done = h + T - keep
+    st[_STATE : _STATE + keep] = out[done:]
+    st[5] = float(keep)
+    return out[:done]
 
 
 def confirm_samples(rule: DecisionRule, sample_time: float) -> int:
@@ -288,6 +367,19 @@ def confirm_samples(rule: DecisionRule, sample_time: float) -> int:
     if not sample_time > 0:
         raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
     return int(round(float(rule.confirm_s) / float(sample_time)))
+
+
+def lag_samples(rule: DecisionRule, sample_time: float) -> int:
+    """``lag_s`` of ``rule`` in samples: ``round(lag_s / sample_time)``.
+
+    Parameters
+    ----------
+    rule : DecisionRule
+    sample_time : float
+    """
+    if not sample_time > 0:
+        raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
+    return int(round(float(rule.lag_s) / float(sample_time)))
 
 
 def decide(
@@ -310,16 +402,18 @@ def decide(
         False where no class may be named (the candidate is undetermined), e.g. from
         :func:`separability_gate`.
     state : ndarray, optional
-        From :func:`new_state`, updated in place: pass the same array for the next chunk
-        of a run and the decisions equal those of one call on the whole run.
+        From :func:`new_state` (with ``lag_samples(rule, sample_time)``), updated in
+        place: pass the same array for the next chunk of a run, and the decisions
+        returned (then, with a fixed lag, fewer than the chunk's: :func:`decide_samples`),
+        followed by :func:`flush_state` at the end, equal those of one call on the whole run.
 
     Returns
     -------
-    ndarray of int, shape (T,)
+    ndarray of int, shape (T,) or fewer (with ``state`` and a fixed lag)
     """
     # a candidate first seen at sample k0 that holds is adopted at k0 + confirm
     return decide_samples(p, rule.threshold, rule.hysteresis, confirm_samples(rule, sample_time), rule.evidence_nat_s,
-                          sample_time, determinable, state)  # fmt: skip
+                          sample_time, determinable, state, lag_samples(rule, sample_time))  # fmt: skip
 
 
 def decide_condition(
@@ -540,14 +634,24 @@ def decide_all(
     table : SeparabilityTable, optional
         Needed when ``rule.gate_distance > 0``.
     """
-    return Decider(mode_numbers, leak, fric, rule, sample_time, table).process(p, omega_cmd)
+    d = Decider(mode_numbers, leak, fric, rule, sample_time, table)
+    head = d.process(p, omega_cmd)
+    if d.lag == 0:
+        return head
+    tail = d.flush()
+    return (np.concatenate([head[0], tail[0]]), np.concatenate([head[1], tail[1]]),
+            np.concatenate([head[2], tail[2]]))  # fmt: skip
 
 
 class Decider:
     """Chunked form of :func:`decide_all` (state carried between chunks, as in streaming).
 
     Processing a run in chunks of any size gives the decisions of one
-    :func:`decide_all` call on the whole run.
+    :func:`decide_all` call on the whole run.  With a fixed lag (``rule.lag_s > 0``)
+    :meth:`process` returns the decisions that became final, which lag the input by
+    ``lag_samples(rule, sample_time)`` samples (the decisions of the held samples first,
+    then those of the chunk less its last samples), and :meth:`flush` returns the rest
+    at the end of the stream: the concatenation equals the batch decisions.
 
     Parameters
     ----------
@@ -576,14 +680,39 @@ class Decider:
         self.sample_time = float(sample_time)
         self.table = table
         self.levels = bool(levels)
+        #: Fixed lag in samples: the decisions returned lag the input by this many samples.
+        self.lag = lag_samples(rule, self.sample_time)
         self._n = max(int(round(rule.gate_window_s / self.sample_time)), 1)
         self._hist = np.zeros(0)
-        self._states = (new_state(), new_state(), new_state())
+        self._states = (new_state(self.lag), new_state(self.lag), new_state(self.lag))
+
+    @property
+    def held(self) -> int:
+        """Samples processed whose decisions are not final yet (at most :attr:`lag`)."""
+        return int(self._states[0][5])
+
+    def _codes(self, idx: NDArray[np.int64]) -> NDArray[np.int64]:
+        nums = np.asarray(self.mode_numbers, dtype=np.int64)
+        return np.where(idx >= 0, nums[np.maximum(idx, 0)], UNDETERMINED)
 
     def process(
         self, p: ArrayLike, omega_cmd: ArrayLike
     ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-        """``decision``, ``leakage_level``, ``friction_level`` of the next chunk."""
+        """``decision``, ``leakage_level``, ``friction_level`` that became final with the next chunk.
+
+        Parameters
+        ----------
+        p : array_like, shape (T, n)
+            The chunk's probabilities.
+        omega_cmd : array_like, shape (T,)
+            The chunk's pump-speed command.
+
+        Returns
+        -------
+        decision, leakage_level, friction_level : ndarray of int, shape (T',)
+            ``T' = T`` without a fixed lag; with one, the decisions of the samples held
+            before and of this chunk, less the last :attr:`lag` samples of the stream.
+        """
         a = _probs(p)
         om = np.asarray(omega_cmd, dtype=float)
         if om.shape != (a.shape[0],):
@@ -601,12 +730,25 @@ class Decider:
                 ok, lok = ok & fast, (lo & fast, fo & fast)
             else:
                 ok, lok = fast, (fast, fast)
-        idx = decide(a, self.rule, self.sample_time, ok, self._states[0])
-        nums = np.asarray(self.mode_numbers, dtype=np.int64)
-        dec = np.where(idx >= 0, nums[np.maximum(idx, 0)], UNDETERMINED)
+        dec = self._codes(decide(a, self.rule, self.sample_time, ok, self._states[0]))
         if not self.levels:
             return dec, None, None  # type: ignore[return-value]
         pl, pf = marginal_probabilities(a, self.leak, self.fric)
         dl = decide(pl, self.rule, self.sample_time, lok[0], self._states[1])
         df = decide(pf, self.rule, self.sample_time, lok[1], self._states[2])
         return dec, dl, df
+
+    def flush(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+        """The decisions still held (end of stream: they are final now); empty without a fixed lag.
+
+        Returns
+        -------
+        decision, leakage_level, friction_level : ndarray of int, shape (held,)
+            Levels None unless the decider decides them.
+        """
+        dec = self._codes(flush_state(self._states[0]))
+        if not self.levels:
+            flush_state(self._states[1])
+            flush_state(self._states[2])
+            return dec, None, None  # type: ignore[return-value]
+        return dec, flush_state(self._states[1]), flush_state(self._states[2])

@@ -114,6 +114,18 @@ class DecisionRule:
         :math:`\\int \\ln(p_c / p_d)\\,dt` since it became the candidate reaches this value
         [nat s] (and ``confirm_s`` has passed): a CUSUM on the log-probability ratio, fast
         when the new class is clearly more probable, slow when the two are close.
+    lag_s : float
+        Fixed lag [s] (0 = causal): a confirmed change is dated back to the first sample
+        of its uninterrupted candidate run, by at most ``lag_s``, so the decision of the
+        sample at time t is final at t + ``lag_s`` (the latency of every output row).
+        ``lag_s = confirm_s`` dates every confirmed change back to where its candidate
+        began; a larger lag only matters with the evidence confirmation.
+
+    References
+    ----------
+    Fixed-lag decisions: the decision of a sample uses the data up to a fixed time after
+    it, as fixed-lag smoothing does for a state estimate (Anderson and Moore, *Optimal
+    Filtering*, 1979, Ch. 7).
     """
 
     threshold: float = 0.0
@@ -123,11 +135,13 @@ class DecisionRule:
     gate_window_s: float = 0.1
     min_speed_rad_s: float = 0.0
     evidence_nat_s: float = 0.0
+    lag_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name, lo, hi in (("threshold", 0.0, 1.0), ("hysteresis", 0.0, 1.0), ("confirm_s", 0.0, np.inf),
                              ("gate_distance", 0.0, np.inf), ("gate_window_s", 1e-9, np.inf),
-                             ("min_speed_rad_s", 0.0, np.inf), ("evidence_nat_s", 0.0, np.inf)):  # fmt: skip
+                             ("min_speed_rad_s", 0.0, np.inf), ("evidence_nat_s", 0.0, np.inf),
+                             ("lag_s", 0.0, np.inf)):  # fmt: skip
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (lo <= float(v) <= hi):
                 raise ParameterError(f"decision rule: {name} must be a number in [{lo}, {hi}], got {v!r}")
@@ -137,7 +151,7 @@ class DecisionRule:
         return {"threshold": float(self.threshold), "hysteresis": float(self.hysteresis),
                 "confirm_s": float(self.confirm_s), "gate_distance": float(self.gate_distance),
                 "gate_window_s": float(self.gate_window_s), "min_speed_rad_s": float(self.min_speed_rad_s),
-                "evidence_nat_s": float(self.evidence_nat_s)}  # fmt: skip
+                "evidence_nat_s": float(self.evidence_nat_s), "lag_s": float(self.lag_s)}  # fmt: skip
 
     def describe(self) -> str:
         """Short text: ``argmax``, or the active parts (``hysteresis 0.1, 200 ms confirmation``)."""
@@ -154,6 +168,8 @@ class DecisionRule:
             parts.append(f"undetermined below {self.min_speed_rad_s:g} rad/s")
         if self.evidence_nat_s > 0:
             parts.append(f"evidence {self.evidence_nat_s:g} nat s")
+        if self.lag_s > 0:
+            parts.append(f"fixed lag {self.lag_s * 1e3:g} ms")
         return "argmax" if not parts else ", ".join(parts)
 
 

@@ -40,7 +40,14 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from ._atomic import save_figure
-from .decision import Decider, bank_separability_table, condition_levels, confirm_samples, decide_samples
+from .decision import (
+    Decider,
+    bank_separability_table,
+    condition_levels,
+    confirm_samples,
+    decide_samples,
+    lag_samples,
+)
 from .defaults import PRODUCT, DecisionRule, DiagnosisConfig, bank_parameters, resolve_noise
 from .errors import DataError, EhafddWarning, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
 from .filters import EHAModeModel, FilterState
@@ -727,6 +734,11 @@ class IMMRunner:
             lv = fv = np.zeros(n_modes, dtype=np.int64)
         table = bank_separability_table(spec.params, rule.gate_window_s) if rule.gate_distance > 0 else None
         self._decider = Decider(spec.mode_numbers, lv, fv, rule, dt, table, levels=self.levels)
+        #: Fixed lag of the decisions in samples (``rule.lag_s``): :meth:`process` returns the
+        #: rows of the stream this many samples late, :meth:`flush` the rest at its end.
+        self.lag = self._decider.lag
+        self._held_lost = np.zeros(0, dtype=bool)
+        self._pending: dict[str, Any] | None = None
         self._smoothed = 0  # samples smoothed so far (the stream index of the next one)
         self._last_decision: int | None = None
         self._empty_nis = np.empty((0, n))
@@ -998,8 +1010,9 @@ class IMMRunner:
         return out
 
     def decide(
-        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None
-    ) -> NDArray[np.int64]:
+        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None,
+        final: bool = False,
+    ) -> NDArray[np.int64]:  # fmt: skip
         """Decisions continuing the previous chunks (:meth:`decide_all` without the levels).
 
         Parameters
@@ -1008,17 +1021,23 @@ class IMMRunner:
         likelihood_lost : ndarray of bool, shape (T,), optional
         omega : ndarray, shape (T,), optional
             Pump-speed command (a rule with a gate or a minimum speed needs it).
+        final : bool
+            The stream ends with this chunk (:meth:`decide_all`).
         """
-        return self.decide_all(smoothed, likelihood_lost, omega)[0]
+        return self.decide_all(smoothed, likelihood_lost, omega, final)[0]
 
     def decide_all(
-        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None
-    ) -> tuple[NDArray[np.int64], NDArray[np.int8] | None, NDArray[np.int8] | None]:
+        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None,
+        final: bool = False,
+    ) -> tuple[NDArray[np.int64], NDArray[np.int8] | None, NDArray[np.int8] | None]:  # fmt: skip
         """``decision``, ``leakage_level``, ``friction_level`` by the rule (:class:`ehafdd.decision.Decider`).
 
         The decision of diagnose, monitor and the library: the rule on the smoothed
         probabilities, continuing the previous chunks; -1 (unknown, and level -1) where
-        the likelihood was lost.  Levels are None unless the runner decides them.
+        the likelihood was lost.  Levels are None unless the runner decides them.  With a
+        fixed lag (:attr:`lag` samples) the decisions returned are those that became
+        final: of the samples held from the previous calls, then of this chunk less the
+        last :attr:`lag` samples of the stream (all of them with ``final``).
 
         Parameters
         ----------
@@ -1026,6 +1045,8 @@ class IMMRunner:
         likelihood_lost : ndarray of bool, shape (T,), optional
         omega : ndarray, shape (T,), optional
             Pump-speed command (needed by a rule with a gate or a minimum speed).
+        final : bool
+            The stream ends with this chunk: the held decisions are returned too.
         """
         p = np.ascontiguousarray(np.asarray(smoothed, dtype=float))
         if omega is None:
@@ -1033,8 +1054,16 @@ class IMMRunner:
                 raise ParameterError("a decision rule with a gate or a minimum speed needs the pump speed")
             omega = np.zeros(p.shape[0])
         dec, dl, df = self._decider.process(p, omega)
-        lost = None if likelihood_lost is None else np.asarray(likelihood_lost, dtype=bool)
-        if lost is not None and lost.any():
+        lost = np.zeros(p.shape[0], dtype=bool) if likelihood_lost is None else np.asarray(likelihood_lost, bool)
+        if self.lag:
+            if final:
+                tail = self._decider.flush()
+                dec = np.concatenate([dec, tail[0]])
+                dl, df = (None, None) if dl is None else (np.concatenate([dl, tail[1]]), np.concatenate([df, tail[2]]))
+            lost = np.concatenate([self._held_lost, lost])
+            self._held_lost = lost[dec.shape[0] :]
+            lost = lost[: dec.shape[0]]
+        if lost.any():
             dec[lost] = DECISION_UNKNOWN
         levels: list[NDArray[np.int8] | None] = []
         for a in (dl, df):
@@ -1042,7 +1071,7 @@ class IMMRunner:
                 levels.append(None)
                 continue
             a8 = a.astype(np.int8)
-            if lost is not None and lost.any():
+            if lost.any():
                 a8[lost] = -1
             levels.append(a8)
         return dec, levels[0], levels[1]
@@ -1066,7 +1095,10 @@ class IMMRunner:
         -------
         DiagnosisResult
             Of the chunk's samples (labels carried); the decisions continue those of the
-            previous chunks.
+            previous chunks.  With a fixed lag (``rule.lag_s``, :attr:`lag` samples) the
+            rows whose decisions became final: those held from the previous chunks, then
+            this chunk's less the last :attr:`lag` samples of the stream; :meth:`flush`
+            gives the rest at the end.
         """
         if not isinstance(chunk, pd.DataFrame):
             raise DataError(f"chunk must be a pandas DataFrame, got {type(chunk).__name__}")
@@ -1082,24 +1114,38 @@ class IMMRunner:
         mu, x, P, nis, lost = self._process(meas.omega, meas.z(self.spec.kind), self.consistency)
         smooth = self.smooth(mu)
         dec, dl, df = self.decide_all(smooth, lost, meas.omega)
+        rows = {"t": meas.t, "mu": mu, "smooth": smooth, "x": x, "P": P, "nis": nis, "lost": lost, "labels": labels}
+        if self.lag:
+            rows = self._hold_rows(rows, dec.shape[0])
+        return self._rows_result(rows, dec, dl, df, causal)
+
+    def _hold_rows(self, rows: dict[str, Any], done: int) -> dict[str, Any]:
+        """The first ``done`` of the held and the new rows; the rest are held (fixed lag)."""
+        if self._pending is not None:
+            rows = {k: None if v is None else np.concatenate([self._pending[k], v]) for k, v in rows.items()}
+        self._pending = {k: None if v is None else v[done:] for k, v in rows.items()}
+        return {k: None if v is None else v[:done] for k, v in rows.items()}
+
+    def _rows_result(self, rows: dict[str, Any], dec: NDArray[np.int64], dl: Any, df: Any,
+                     causal: bool) -> DiagnosisResult:  # fmt: skip
         if dec.shape[0]:
             self._last_decision = int(dec[-1])
         return DiagnosisResult(
-            t=meas.t,
-            mode_probabilities=mu,
-            smoothed_probabilities=smooth,
-            state=x,
+            t=rows["t"],
+            mode_probabilities=rows["mu"],
+            smoothed_probabilities=rows["smooth"],
+            state=rows["x"],
             strategy=self.spec.strategy,
             filtered=self.spec.filtered,
             interacting=self.interacting,
             mode_numbers=self.spec.mode_numbers,
             mode_names=tuple(self.spec.params.condition(i).short for i in self.spec.mode_numbers),
-            condition=labels,
+            condition=rows["labels"],
             missing=self.missing_counts(),
-            covariance=P if self.consistency else None,
-            nis=nis if self.consistency else None,
+            covariance=rows["P"] if self.consistency else None,
+            nis=rows["nis"] if self.consistency else None,
             decision=dec,
-            likelihood_lost=lost,
+            likelihood_lost=rows["lost"],
             hysteresis=self.hysteresis,
             hold=self.hold,
             smoothing_window=self.smoothing_window,
@@ -1108,6 +1154,35 @@ class IMMRunner:
             leakage_level=dl,
             friction_level=df,
         )
+
+    def flush(self) -> DiagnosisResult:
+        """The rows still held at the end of the stream (fixed lag), now final; no rows without a lag.
+
+        After the last :meth:`process` call: the concatenated results of every
+        :meth:`process` call and this one equal the batch :func:`diagnose`.
+
+        Returns
+        -------
+        DiagnosisResult
+        """
+        n = self.n_modes
+        empty = {"t": np.zeros(0), "mu": np.zeros((0, n)), "smooth": np.zeros((0, n)), "x": np.zeros((0, 4)),
+                 "P": np.zeros((0, 4, 4)), "nis": np.zeros((0, n)), "lost": np.zeros(0, dtype=bool),
+                 "labels": None}  # fmt: skip
+        rows = self._pending if self._pending is not None else empty
+        self._pending = None
+        dec, dl, df = self._decider.flush()
+        lost = self._held_lost
+        self._held_lost = np.zeros(0, dtype=bool)
+        if lost.any():
+            dec[lost] = DECISION_UNKNOWN
+        levels = []
+        for a in (dl, df):
+            a8 = None if a is None else a.astype(np.int8)
+            if a8 is not None and lost.any():
+                a8[lost] = -1
+            levels.append(a8)
+        return self._rows_result(rows, dec, levels[0], levels[1], True)
 
 
 def _run_columns(
@@ -1313,7 +1388,7 @@ class DiagnosisResult:
                                          "pass the decisions")  # fmt: skip
                 dt = float(np.median(np.diff(t))) if T > 1 else 1.0
                 idx = decide_samples(self.smoothed_probabilities, r.threshold, r.hysteresis, confirm_samples(r, dt),
-                                     r.evidence_nat_s, dt)  # fmt: skip
+                                     r.evidence_nat_s, dt, lag=lag_samples(r, dt))  # fmt: skip
                 nums = np.asarray(self.mode_numbers, dtype=np.int64)
                 dec = np.where(idx >= 0, nums[np.maximum(idx, 0)], 0)
                 dec[lost] = DECISION_UNKNOWN
@@ -1701,7 +1776,7 @@ def diagnose(
     mu = np.concatenate(mus)
     smoothed = runner.smooth(mu)
     lost_all = np.concatenate(losts)
-    dec, dl, df = runner.decide_all(smoothed, lost_all, meas.omega)
+    dec, dl, df = runner.decide_all(smoothed, lost_all, meas.omega, final=True)
     return DiagnosisResult(
         t=meas.t,
         mode_probabilities=mu,
