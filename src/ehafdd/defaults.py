@@ -256,6 +256,11 @@ class DiagnosisConfig:
         """Causal (streamable) measurements."""
         return not self.zero_phase
 
+    @property
+    def decision_latency_s(self) -> float:
+        """Time after a sample at which its decision is final and output [s]: the rule's fixed lag (0: at once)."""
+        return float(self.rule.lag_s)
+
     def replace(self, **changes: Any) -> DiagnosisConfig:
         """Copy with ``changes``; the name becomes ``'custom'`` when a value changed (unless ``name`` is given).
 
@@ -293,6 +298,8 @@ class DiagnosisConfig:
                  f"{self.bank_params} bank parameters", f"decision {self.rule.describe()}"]  # fmt: skip
         if self.levels:
             parts.append("levels")
+        if self.rule.lag_s > 0:
+            parts.append(f"each row final {self.rule.lag_s * 1e3:g} ms after its sample")
         return f"{self.name} ({', '.join(parts)})"
 
     def to_dict(self) -> dict[str, Any]:
@@ -311,6 +318,7 @@ class DiagnosisConfig:
             "bank_params": self.bank_params,
             "rule": self.rule.to_dict(),
             "levels": self.levels,
+            "decision_latency_s": self.decision_latency_s,
         }
 
 

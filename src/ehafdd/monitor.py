@@ -18,9 +18,15 @@ The pipeline of ``ehafdd monitor``, usable from Python:
    row group to a temporary file and renamed into place only when the stream ended
    normally (:class:`ProbabilityWriter`).
 
+With a fixed-lag decision rule (``DecisionRule.lag_s``) every row and event is output
+``lag_s`` after its sample, once its decision is final: a written row is never
+rewritten, and at the end of the stream :meth:`ConditionMonitor.flush` outputs the rows
+still held (:func:`run_monitor` calls it).
+
 Memory is bounded by the chunk size: the carried state is the bank (n modes x 4 x 4),
 the filter state of the measurements, the last ``smoothing_window - 1`` probabilities,
-the decision trigger and at most one row group of decimated output.
+the decision trigger (with the rows held for a fixed lag) and at most one row group of
+decimated output.
 """
 
 from __future__ import annotations
@@ -64,7 +70,9 @@ class ChangeEvent:
     Attributes
     ----------
     t : float
-        Time of the sample at which the change was decided [s].
+        Time of the sample from which the new decision holds [s]: the sample at which the
+        change was decided, or with a fixed lag (``DecisionRule.lag_s``) the first sample
+        of its candidate run (the event is reported up to ``lag_s`` later).
     sample : int
         Its 0-based index in the stream.
     from_condition : int or None
@@ -192,6 +200,12 @@ class ConditionMonitor:
         self.hold = self.runner.hold
         self.rule = self.runner.rule
         self.n_samples = 0
+        #: Rows output so far (with a fixed lag, ``lag`` fewer than :attr:`n_samples` until :meth:`flush`).
+        self.n_output = 0
+        #: Fixed lag of the decisions in samples (``rule.lag_s``): every output row is final this many samples late.
+        self.lag = self.runner.lag
+        self._held_chunk: pd.DataFrame | None = None  # input rows not output yet (severity under a fixed lag)
+        self._d0: int | None = None  # decision of the last row output
         self.severity = SeverityMonitor(p, thresholds=thresholds) if severity else None
         #: Prognosis events of the last processed chunk (with ``severity``).
         self.prognosis_events: list[PrognosisEvent] = []
@@ -238,10 +252,30 @@ class ConditionMonitor:
                     f"{int(bad.sum())} missing measurement(s), first at stream sample "
                     f"{self.n_samples + int(np.argmax(bad))}; use missing='predict' (--missing predict) to mask them"
                 )
-        d0 = self.runner.decision
+        self.n_samples += n
         res = self.runner.process(chunk)
+        if self.lag and self.severity is not None and self._held_chunk is not None:
+            chunk = pd.concat([self._held_chunk, chunk], ignore_index=True)  # the input rows of res come first
+        return self._output(res, chunk)
+
+    def flush(self) -> tuple[list[ChangeEvent], pd.DataFrame]:
+        """Events and rows still held at the end of the stream (fixed lag; none without one).
+
+        Returns
+        -------
+        events : list of ChangeEvent
+        decimated : pandas.DataFrame
+            As :meth:`process`; after it, every row of the stream has been output.
+        """
+        chunk = self._held_chunk if self._held_chunk is not None else pd.DataFrame()
+        return self._output(self.runner.flush(), chunk)
+
+    def _output(self, res: Any, chunk: pd.DataFrame) -> tuple[list[ChangeEvent], pd.DataFrame]:
+        """Events and decimated rows of the rows that became final (``res``; ``chunk``: their input rows first)."""
         dec = res.decision
-        prev = np.concatenate(([DECISION_NONE if d0 is None else d0], dec[:-1]))
+        prev = np.concatenate(([DECISION_NONE if self._d0 is None else self._d0], dec[:-1]))
+        if dec.shape[0]:
+            self._d0 = int(dec[-1])
         col = {int(c): j for j, c in enumerate(self.modes)}
         t = res.t
         events = []
@@ -250,17 +284,26 @@ class ConditionMonitor:
             events.append(
                 ChangeEvent(
                     t=float(t[k]),
-                    sample=self.n_samples + int(k),
+                    sample=self.n_output + int(k),
                     from_condition=None if prev[k] == DECISION_NONE else int(prev[k]),
                     to_condition=int(dec[k]),
                     probability=float("nan") if j is None else float(res.smoothed_probabilities[k, j]),
                 )
             )
-        first = (-self.n_samples) % self.decimate
-        self.n_samples += n
+        m = dec.shape[0]
+        first = (-self.n_output) % self.decimate
+        self.n_output += m
         keep = slice(first, None, self.decimate) if self.decimate > 1 else slice(None)
         table = res.rows(keep).to_pandas()
         if self.severity is not None:
+            if self.lag:
+                self._held_chunk = chunk.iloc[m:].reset_index(drop=True)
+                chunk = chunk.iloc[:m]
+            if m == 0:
+                self.prognosis_events = []
+                for name in SEVERITY_COLUMNS:
+                    table[name] = np.zeros(0)
+                return events, table
             sev, self.prognosis_events = self.severity.update(
                 chunk["t"].to_numpy(dtype=float),
                 chunk["omega_cmd"].to_numpy(dtype=float),
@@ -586,29 +629,34 @@ def run_monitor(
     t_first = t_last = None
     template = None
     stopped = "end"
+
+    def emit(events: list[ChangeEvent], dec: pd.DataFrame) -> None:
+        nonlocal n_events, n_prognosis, last_severity, template
+        if template is None:
+            template = dec.iloc[:0]
+        for ev in events:
+            n_events += 1
+            if on_event is not None:
+                on_event(ev)
+        for pe in monitor.prognosis_events:
+            n_prognosis += 1
+            if on_prognosis is not None:
+                on_prognosis(pe)
+        if monitor.severity is not None and len(dec):
+            last_severity = {k: float(dec[k].iloc[-1]) for k in SEVERITY_COLUMNS if k in dec.columns}
+        if writer is not None:
+            writer.write(dec)
+
     try:
         try:
             for chunk in chunks:
                 if len(chunk) == 0:
                     continue
                 events, dec = monitor.process(chunk)
-                if template is None:
-                    template = dec.iloc[:0]
                 if t_first is None:
                     t_first = float(chunk["t"].iloc[0])
                 t_last = float(chunk["t"].iloc[-1])
-                for ev in events:
-                    n_events += 1
-                    if on_event is not None:
-                        on_event(ev)
-                for pe in monitor.prognosis_events:
-                    n_prognosis += 1
-                    if on_prognosis is not None:
-                        on_prognosis(pe)
-                if monitor.severity is not None and len(dec):
-                    last_severity = {k: float(dec[k].iloc[-1]) for k in SEVERITY_COLUMNS if k in dec.columns}
-                if writer is not None:
-                    writer.write(dec)
+                emit(events, dec)
                 if on_result is not None:
                     on_result(chunk, dec, events)
                 if on_chunk is not None:
@@ -619,6 +667,8 @@ def run_monitor(
             stopped = "interrupt"
         if monitor.n_samples == 0:
             raise DataError("no data rows in the stream")
+        if monitor.lag:  # the end of the stream: the rows held for the fixed lag are final now
+            emit(*monitor.flush())
         if writer is not None:
             writer.commit(template)
     except BaseException:

@@ -280,8 +280,10 @@ DIAGNOSE_JSON_KEYS: tuple[JsonKey, ...] = (
         "object",
         "the diagnosis configuration (ehafdd.defaults.DiagnosisConfig.to_dict: name 'product', 'thesis' or 'custom', "
         "strategy, bank, filtered, zero_phase, cutoff_hz, r_source, r_window_s, r_segment_s, r_detrend, bank_params, "
-        "rule, levels) plus description (the line printed on stderr), params (the bank's parameter set), "
-        "r_diag (diagonal of the SVSF R used) and r_warnings (reasons not to trust a data R)",
+        "rule (with lag_s, the fixed lag), levels, decision_latency_s: the time after a sample at which its "
+        "decision is final and written, 0 for a causal rule) plus description (the line printed on stderr), params "
+        "(the bank's parameter set), r_diag (diagonal of the SVSF R used) and r_warnings (reasons not to trust a "
+        "data R)",
         since=_D2,
     ),
     JsonKey("likelihood_lost", "object", "samples (int) and share (0..1) without a usable likelihood", since=_D2),

@@ -208,6 +208,11 @@ def add_config_options(p: argparse.ArgumentParser, zero_phase: bool = True, leve
     g.add_argument("--hold", type=float, default=None, metavar="S",
                    help="a new condition must stay the candidate for S seconds before the decision changes "
                    f"(default {PRODUCT.rule.confirm_s:g}; --thesis: {THESIS.rule.confirm_s:g})")  # fmt: skip
+    g.add_argument("--lag", type=float, default=None, metavar="S",
+                   help="fixed lag of the decisions: a confirmed change is dated back to where its candidate began, "
+                   "by up to S seconds, so each row's decision is final (and written) S seconds after its sample "
+                   f"(default {PRODUCT.rule.lag_s:g}: the confirmation, following --hold, when the configuration's "
+                   f"rule has a lag; --thesis: {THESIS.rule.lag_s:g}; 0 = causal)")  # fmt: skip
     g.add_argument("--min-speed", type=float, default=None, metavar="RAD_S",
                    help="nothing is named (decision and levels undetermined, 0 / -1) while the trailing-mean pump "
                    f"speed is below RAD_S (default {PRODUCT.rule.min_speed_rad_s:g}; --thesis: "
@@ -287,8 +292,15 @@ def config_from_args(args: argparse.Namespace, stream: bool = False) -> tuple[An
     if args.hold is not None:
         if not (math.isfinite(args.hold) and args.hold >= 0):
             raise EhafddError(f"--hold must be >= 0 seconds, got {args.hold}")
-        rule = DecisionRule(**{**rule.to_dict(), "confirm_s": float(args.hold)})
+        tied = rule.lag_s > 0 and rule.lag_s == rule.confirm_s  # a lag equal to the confirmation follows it
+        rule = DecisionRule(**{**rule.to_dict(), "confirm_s": float(args.hold),
+                               **({"lag_s": float(args.hold)} if tied else {})})  # fmt: skip
         given.append(f"--hold {args.hold:g}")
+    if getattr(args, "lag", None) is not None:
+        if not (math.isfinite(args.lag) and args.lag >= 0):
+            raise EhafddError(f"--lag must be a finite number of seconds >= 0, got {args.lag}")
+        rule = DecisionRule(**{**rule.to_dict(), "lag_s": float(args.lag)})
+        given.append(f"--lag {args.lag:g}")
     if args.min_speed is not None:
         if not (math.isfinite(args.min_speed) and args.min_speed >= 0):
             raise EhafddError(f"--min-speed must be a finite speed >= 0 rad/s, got {args.min_speed}")

@@ -87,8 +87,9 @@ def register(sub: Any) -> None:
                    help="bank configuration, e.g. imm-svsf-vbl/interacting/filtered/R=data")  # fmt: skip
     c.add_argument("--oracle", default="oracle/100ms", metavar="NAME", help="saved oracle configuration")
     c.add_argument("--gate-source", default="model", choices=("model", "rig"))
-    c.add_argument("--grid", default="delay", choices=("delay", "evidence", "both"),
-                   help="rule grid: fixed confirmation delays (default), evidence (CUSUM) confirmation, or both")  # fmt: skip
+    c.add_argument("--grid", default="delay", choices=("delay", "evidence", "both", "lag"),
+                   help="rule grid: fixed confirmation delays (default), evidence (CUSUM) confirmation, both, or "
+                   "confirmations with and without a fixed lag")  # fmt: skip
     c.add_argument("--csv", metavar="FILE", default=None, help="metrics of every rule")
     c.add_argument("--json", action="store_true", help="print the choice as JSON")
     c.set_defaults(func=calibrate)
@@ -199,7 +200,8 @@ def run(args: argparse.Namespace) -> int:
     elif not args.quiet:
         df = res.to_pandas("kind")
         cols = [c for c in ("config", "kind", "accuracy", "coverage", "worst_condition_accuracy", "far", "fia",
-                            "isolation_delay_median_s", "change_ratio", "brier", "oracle_ratio") if c in df]  # fmt: skip
+                            "isolation_delay_median_s", "isolation_latency_median_s", "change_ratio", "brier",
+                            "oracle_ratio") if c in df]  # fmt: skip
         print(df[df["kind"] == "all"][cols].to_string(index=False, float_format=lambda x: f"{x:.3f}"))
         if out is not None:
             print(f"wrote {out}/summary.json, by_kind.csv, by_condition.csv, by_scenario.csv, benchmark.png")
@@ -208,9 +210,9 @@ def run(args: argparse.Namespace) -> int:
 
 def calibrate(args: argparse.Namespace) -> int:
     """Execute ``evaluate calibrate``."""
-    from ..evaluation.calibrate import EVIDENCE_GRID, RULE_GRID, choose_rule
+    from ..evaluation.calibrate import EVIDENCE_GRID, FIXED_LAG_GRID, RULE_GRID, choose_rule
 
-    grid: Any = {"delay": RULE_GRID, "evidence": EVIDENCE_GRID}.get(args.grid)
+    grid: Any = {"delay": RULE_GRID, "evidence": EVIDENCE_GRID, "lag": FIXED_LAG_GRID}.get(args.grid)
     if args.grid == "both":
         grid = [RULE_GRID, EVIDENCE_GRID]
     ch = choose_rule(args.probabilities, args.config, grid=grid, oracle_config=args.oracle or None,
@@ -226,7 +228,8 @@ def calibrate(args: argparse.Namespace) -> int:
     if args.json:
         print_json(out)
     else:
-        cols = ["rule", "accuracy", "coverage", "far", "change_ratio", "isolation_delay_median_s"]
+        cols = ["rule", "accuracy", "coverage", "far", "change_ratio", "isolation_delay_median_s",
+                "isolation_latency_median_s"]
         own = tab[tab["config"] == ch.config].sort_values("accuracy", ascending=False)
         print(own[cols].head(15).to_string(index=False, float_format=lambda x: f"{x:.3f}"))
         print(f"chosen ({'admissible' if ch.admissible else 'NO rule meets FAR <= 1 % and changes <= 2x'}): {ch.name}")

@@ -217,6 +217,7 @@ _RULE_KEYS = (
     "gate_window_s",
     "min_speed_rad_s",
     "evidence_nat_s",
+    "lag_s",
 )
 
 
@@ -399,7 +400,7 @@ def evaluate_scenario(spec: ScenarioSpec, bench: BenchmarkConfig, params: Any = 
                 scenario=spec.name, kind=spec.kind, seed=spec.seed, config=f"{name}|{rname}", t=t, labels=labels,
                 probabilities=probs, mode_numbers=modes, decisions=dec, level_true=lev_true,
                 level_decisions=levels, settle_s=bench.settle_s, hold_s=bench.hold_s,
-                extra={**extra, "wall_s": wall},
+                extra={**extra, "wall_s": wall}, latency_s=rule.lag_s,
             ))  # fmt: skip
 
     ident = None
@@ -476,7 +477,7 @@ def rescore(save_dir: str, bench: BenchmarkConfig, params: Any = None, configs: 
                 out.append(score_run(
                     scenario=f.stem, kind=kind, seed=seed, config=f"{name}|{rname}", t=t, labels=labels,
                     probabilities=probs, mode_numbers=modes, decisions=dec, level_true=lev_true,
-                    level_decisions=(dl, df), settle_s=bench.settle_s, hold_s=bench.hold_s,
+                    level_decisions=(dl, df), settle_s=bench.settle_s, hold_s=bench.hold_s, latency_s=rule.lag_s,
                 ))  # fmt: skip
     return BenchmarkResult(scores=tuple(out), bench=bench, seeds=tuple(dict.fromkeys(seen_seeds)),
                            kinds=tuple(k for k in INPUT_KINDS if k in kinds))  # fmt: skip
@@ -534,7 +535,8 @@ def run_benchmark(
 
 _TABLE_METRICS = (
     "accuracy", "accuracy_determined", "coverage", "worst_condition", "worst_condition_accuracy", "tdr", "far",
-    "fia", "detection_delay_median_s", "isolation_delay_median_s", "isolated_share", "change_ratio", "brier",
+    "fia", "detection_delay_median_s", "isolation_delay_median_s", "decision_latency_s", "isolation_latency_median_s",
+    "isolated_share", "change_ratio", "brier",
     "ece", "leakage_accuracy", "leakage_coverage", "friction_accuracy", "friction_coverage", "n_runs", "n_samples",
 )  # fmt: skip
 
@@ -660,6 +662,8 @@ class BenchmarkResult:
             ("fault isolation accuracy", ">= 0.90", m["fia"], om.get("fia", float("nan")), m["fia"] >= 0.90),
             ("median isolation delay [s]", "<= 0.100", m["isolation_delay_median_s"],
              om.get("isolation_delay_median_s", float("nan")), m["isolation_delay_median_s"] <= 0.1),
+            ("median isolation latency [s] (delay + fixed lag)", "<= 0.100", m["isolation_latency_median_s"],
+             om.get("isolation_latency_median_s", float("nan")), m["isolation_latency_median_s"] <= 0.1),
             ("decision changes / true changes", "<= 2", m["change_ratio"], om.get("change_ratio", float("nan")),
              m["change_ratio"] <= 2.0),
             ("std of accuracy over seeds", "<= 0.02", sd, float("nan"), sd <= 0.02),
@@ -769,7 +773,7 @@ def thesis_tests(cfg: BankConfig, rules: Sequence[tuple[str, DecisionRule]], see
                 scores[rname].append(score_run(
                     scenario=nm, kind=test, seed=seed, config=rname, t=res.t, labels=labels,
                     probabilities=res.smoothed_probabilities, mode_numbers=res.mode_numbers, decisions=dec,
-                    level_true=_levels_true(labels, p), level_decisions=(dl, df),
+                    level_true=_levels_true(labels, p), level_decisions=(dl, df), latency_s=rule.lag_s,
                 ))  # fmt: skip
         for rname, sc in scores.items():
             m = summarize(sc)

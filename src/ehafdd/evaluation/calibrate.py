@@ -10,7 +10,8 @@ any result:
    the coverage bound stands for "the oracle's coverage minus 5 points" with the
    oracle's coverage near 0.95-1), pooled over the development scenarios;
 2. among them the highest accuracy (undetermined counts as wrong);
-3. ties (accuracy within 0.001) go to the lower median isolation delay.
+3. ties (accuracy within 0.001) go to the lower median isolation latency (the delay on the
+   output timeline plus the rule's fixed lag: what a user waits for).
 
 If no rule is admissible, the change and coverage constraints alone are kept (a decision
 that flaps or never speaks is useless; a false-alarm rate above target is reported as a
@@ -22,6 +23,11 @@ separability gate off or at d = 3.29, minimum speed {0, 10, 20, 40} rad/s (100 m
 A first development pass over threshold {0, 0.5, 0.8} x hysteresis {0, 0.1, 0.3} x
 confirmation {0, 20, 50, 100, 200} ms x gate showed hysteresis without effect (accuracy
 within 0.01) and every confirmation below 50 ms above 2 changes per true change.
+
+Fixed-lag grid (:data:`FIXED_LAG_GRID`, ``--grid lag``): confirmation {50, 100, 150, 200,
+300} ms, each causal or with a fixed lag equal to the confirmation (a confirmed change dated
+back to where its candidate began, every row output ``confirm_s`` late), minimum speed
+{0, 5} rad/s.
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ import pandas as pd
 from ..decision import DecisionRule
 from .benchmark import BenchmarkConfig, rescore
 
-__all__ = ["RULE_GRID", "RuleChoice", "rule_grid", "choose_rule", "rule_name"]
+__all__ = ["RULE_GRID", "EVIDENCE_GRID", "FIXED_LAG_GRID", "RuleChoice", "rule_grid", "choose_rule", "rule_name"]
 
 FAR_MAX = 0.01
 CHANGE_RATIO_MAX = 2.0
@@ -56,21 +62,31 @@ def rule_name(r: DecisionRule) -> str:
     """Compact spec string (also accepted by ``--rules``)."""
     return (f"threshold={r.threshold:g},hysteresis={r.hysteresis:g},confirm_s={r.confirm_s:g},"
             f"gate_distance={r.gate_distance:g},min_speed_rad_s={r.min_speed_rad_s:g},"
-            f"evidence_nat_s={r.evidence_nat_s:g}")  # fmt: skip
+            f"evidence_nat_s={r.evidence_nat_s:g}" + (f",lag_s={r.lag_s:g}" if r.lag_s > 0 else ""))  # fmt: skip
 
 
 def rule_grid(grid: Any = None) -> tuple[tuple[str, DecisionRule], ...]:
-    """Every rule of the grid (a dict of value tuples, or a list of such dicts), named by :func:`rule_name`."""
+    """Every rule of the grid (a dict of value tuples, or a list of such dicts), named by :func:`rule_name`.
+
+    A ``fixed_lag`` key (booleans) adds each rule causal (False) and with a fixed lag equal
+    to its confirmation (True).
+
+    Parameters
+    ----------
+    grid : dict or list of dict, optional
+        Default :data:`RULE_GRID`.
+    """
     if isinstance(grid, list | tuple):
         return tuple(dict.fromkeys(r for g in grid for r in rule_grid(g)))
     g = RULE_GRID if grid is None else grid
     out = []
     ms_vals = g.get("min_speed_rad_s", (0.0,))
     ev_vals = g.get("evidence_nat_s", (0.0,))
-    for th, hy, cf, gd, ms, ev in itertools.product(g["threshold"], g["hysteresis"], g["confirm_s"],
-                                                    g["gate_distance"], ms_vals, ev_vals):  # fmt: skip
+    lag_vals = g.get("fixed_lag", (False,))
+    for th, hy, cf, gd, ms, ev, fl in itertools.product(g["threshold"], g["hysteresis"], g["confirm_s"],
+                                                        g["gate_distance"], ms_vals, ev_vals, lag_vals):  # fmt: skip
         r = DecisionRule(threshold=th, hysteresis=hy, confirm_s=cf, gate_distance=gd, min_speed_rad_s=ms,
-                         evidence_nat_s=ev)  # fmt: skip
+                         evidence_nat_s=ev, lag_s=cf if fl else 0.0)  # fmt: skip
         out.append((rule_name(r), r))
     return tuple(out)
 
@@ -110,6 +126,18 @@ EVIDENCE_GRID = {
     "gate_distance": (0.0,),
     "min_speed_rad_s": (0.0, 20.0),
     "evidence_nat_s": (0.02, 0.05, 0.1, 0.2),
+}
+
+
+#: Third development grid: fixed-lag decisions (module docstring).
+FIXED_LAG_GRID = {
+    "threshold": (0.0,),
+    "hysteresis": (0.0,),
+    "confirm_s": (0.05, 0.1, 0.15, 0.2, 0.3),
+    "gate_distance": (0.0,),
+    "min_speed_rad_s": (0.0, 5.0),
+    "evidence_nat_s": (0.0,),
+    "fixed_lag": (False, True),
 }
 
 
@@ -164,7 +192,7 @@ def choose_rule(
     else:
         pool = own[own["violation"] == own["violation"].min()]
     best = pool["accuracy"].max()
-    top = pool[pool["accuracy"] >= best - 1e-3].sort_values(["isolation_delay_median_s", "accuracy"],
+    top = pool[pool["accuracy"] >= best - 1e-3].sort_values(["isolation_latency_median_s", "accuracy"],
                                                             ascending=[True, False])  # fmt: skip
     name = str(top.iloc[0]["rule"])
     rule = dict(rules)[name]

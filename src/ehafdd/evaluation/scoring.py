@@ -25,6 +25,11 @@ Scoring rules (the benchmark's contract):
   (0 perfect, 2 worst); reliability: every (sample, class) pair binned by its
   probability, observed frequency of the class per bin; ``ece``: count-weighted mean
   |frequency - mean probability| over the bins;
+* delays are measured on the output timeline (the decision column against the time
+  stamps).  A fixed-lag rule (``DecisionRule.lag_s``) writes each row ``lag_s`` after its
+  sample, so what a user waits for is the delay plus the lag: ``decision_latency_s`` (the
+  lag), ``detection_latency_median_s`` and ``isolation_latency_median_s`` (each delay plus
+  the lag of its run) report it beside the timeline delays;
 * ``change_ratio``: number of decision changes / number of true label changes;
 * per dimension (``leakage_level``, ``friction_level``): the same accuracy / coverage
   rules on the 3-level codes (-1 undetermined counts as wrong).
@@ -79,6 +84,7 @@ class RunScore:
     detection_delays: tuple[tuple[int, float], ...] = ()
     isolation_delays: tuple[tuple[int, float], ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+    latency_s: float = 0.0  # fixed lag of the decisions: each row is output this long after its sample
 
 
 def _segments(labels: NDArray[np.int64]) -> list[tuple[int, int, int]]:
@@ -104,6 +110,7 @@ def score_run(
     settle_s: float = 0.5,
     hold_s: float = 0.05,
     extra: dict[str, Any] | None = None,
+    latency_s: float = 0.0,
 ) -> RunScore:
     """Counts of one run (module docstring).
 
@@ -122,6 +129,9 @@ def score_run(
         True level codes (0/1/2; anything else is not scored).
     level_decisions : (leak, fric) arrays of shape (T,)
         Decided level codes (-1 undetermined).
+    latency_s : float
+        Fixed lag of the decisions [s] (``DecisionRule.lag_s``): the time after a sample at
+        which its decision is output.
     """
     lab = np.asarray(labels, dtype=np.int64)
     dec = np.asarray(decisions, dtype=np.int64)
@@ -205,6 +215,7 @@ def score_run(
         level_n=ln, level_correct=lc, level_determined=ld, rel_p=rel_p, rel_y=rel_y, rel_n=rel_n,
         true_changes=max(len(segs) - 1, 0), decision_changes=int(np.count_nonzero(dec[1:] != dec[:-1])),
         detection_delays=tuple(det_delays), isolation_delays=tuple(iso_delays), extra=dict(extra or {}),
+        latency_s=float(latency_s),
     )  # fmt: skip
 
 
@@ -224,6 +235,7 @@ def summarize(scores: Sequence[RunScore]) -> dict[str, Any]:
     dict
         ``accuracy, accuracy_determined, coverage, worst_condition, worst_condition_accuracy,
         tdr, far, fia, brier, ece, detection_delay_median_s, isolation_delay_median_s,
+        decision_latency_s, detection_latency_median_s, isolation_latency_median_s,
         isolated_share, change_ratio, leakage_accuracy, leakage_coverage, friction_accuracy,
         friction_coverage, n_samples, n_runs`` and ``per_condition`` (accuracy, tdr, fia,
         isolation delay median per condition number).
@@ -241,6 +253,8 @@ def summarize(scores: Sequence[RunScore]) -> dict[str, Any]:
     worst = int(present[np.argmin(per_acc[present])]) + 1 if present.size else 0
     iso = [d for s in scores for d in s.isolation_delays]
     dd = [d for s in scores for d in s.detection_delays]
+    iso_late = [v + s.latency_s for s in scores for _, v in s.isolation_delays]
+    dd_late = [v + s.latency_s for s in scores for _, v in s.detection_delays]
     rel_p, rel_y, rel_n = tot("rel_p"), tot("rel_y"), tot("rel_n")
     ece = float(np.sum(np.abs(rel_y - rel_p)) / max(int(rel_n.sum()), 1))
     ln, lc, ld = tot("level_n"), tot("level_correct"), tot("level_determined")
@@ -272,6 +286,9 @@ def summarize(scores: Sequence[RunScore]) -> dict[str, Any]:
         "ece": ece,
         "detection_delay_median_s": _median([v for _, v in dd]),
         "isolation_delay_median_s": _median([v for _, v in iso]),
+        "decision_latency_s": max(s.latency_s for s in scores),
+        "detection_latency_median_s": _median(dd_late),
+        "isolation_latency_median_s": _median(iso_late),
         "isolated_share": _ratio(sum(np.isfinite(v) for _, v in iso), len(iso)),
         "change_ratio": _ratio(tot("decision_changes"), tot("true_changes")),
         "leakage_accuracy": _ratio(lc[0].sum(), ln[0].sum()),
