@@ -229,7 +229,7 @@ def calibrate(args: argparse.Namespace) -> int:
         print_json(out)
     else:
         cols = ["rule", "accuracy", "coverage", "far", "change_ratio", "isolation_delay_median_s",
-                "isolation_latency_median_s"]
+                "isolation_latency_median_s"]  # fmt: skip
         own = tab[tab["config"] == ch.config].sort_values("accuracy", ascending=False)
         print(own[cols].head(15).to_string(index=False, float_format=lambda x: f"{x:.3f}"))
         print(f"chosen ({'admissible' if ch.admissible else 'NO rule meets FAR <= 1 % and changes <= 2x'}): {ch.name}")

@@ -57,7 +57,34 @@ _N = 9
 
 @dataclass(frozen=True)
 class RunScore:
-    """Additive scores of one run under one configuration (arrays indexed by condition - 1)."""
+    """Additive scores of one run under one configuration (arrays indexed by condition - 1).
+
+    Parameters
+    ----------
+    scenario, kind : str
+        Scenario name and input kind.
+    seed : int
+    config : str
+        ``<configuration>|<rule>``.
+    duration_s : float
+    n, correct, determined, correct_determined, alarms : ndarray of int, shape (9,)
+        Scored samples per true condition; of them correct, with a decision other than
+        0, correct among those, with an alarm.
+    fia_sum, brier_sum : ndarray, shape (9,)
+        Sums of the true class's probability over the alarms, and of the Brier terms.
+    steady_normal, steady_normal_alarms : int
+        Samples of steady normal running, and the alarms among them.
+    level_n, level_correct, level_determined : ndarray of int, shape (2, 3)
+        Leakage / friction x true level: scored, correct, determined samples.
+    rel_p, rel_y, rel_n : ndarray, shape (N_BINS,)
+        Reliability bins: summed probability, summed outcome, count.
+    true_changes, decision_changes : int
+    detection_delays, isolation_delays : tuple of (condition, delay [s])
+        On the output timeline (+inf: never).
+    extra : dict
+    latency_s : float
+        Fixed lag of the decisions [s]: each row is output this long after its sample.
+    """
 
     scenario: str
     kind: str
@@ -84,7 +111,7 @@ class RunScore:
     detection_delays: tuple[tuple[int, float], ...] = ()
     isolation_delays: tuple[tuple[int, float], ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
-    latency_s: float = 0.0  # fixed lag of the decisions: each row is output this long after its sample
+    latency_s: float = 0.0
 
 
 def _segments(labels: NDArray[np.int64]) -> list[tuple[int, int, int]]:
