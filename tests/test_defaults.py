@@ -53,7 +53,7 @@ def test_config_validation_and_replace():
     assert other.name == "custom" and not other.filtered
     d = PRODUCT.to_dict()
     assert d["rule"]["confirm_s"] == PRODUCT.rule.confirm_s and d["bank"] == PRODUCT.bank
-    assert "independent bank" in PRODUCT.describe() and "first 1 s of the log" in PRODUCT.describe()
+    assert "independent bank" in PRODUCT.describe() and "1 s" in PRODUCT.describe()
 
 
 def test_packaged_bank_regenerates_from_the_plant(tmp_path, capsys):
@@ -237,10 +237,12 @@ def test_product_rule_is_undetermined_at_standstill():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", EhafddWarning)
         res = diagnose_with(run, cfg)
-        off = diagnose_with(run, cfg.replace(rule=DecisionRule(confirm_s=0.2)))
+        off = diagnose_with(run, cfg.replace(rule=DecisionRule(confirm_s=cfg.rule.confirm_s, lag_s=cfg.rule.lag_s)))
     # the 100 ms trailing mean drops below 5 rad/s 95 ms into the standstill; "undetermined" is then confirmed
-    # for 200 ms like any change, and the next condition again 200 ms after the speed is back
-    inside = (t >= 0.2 + 0.0951 + 0.2001) & (t < 0.6 + 0.2)
+    # for confirm_s like any change, and the next condition again confirm_s after the speed is back; a fixed
+    # lag dates both back by up to confirm_s
+    c = cfg.rule.confirm_s - min(cfg.rule.confirm_s, cfg.rule.lag_s)
+    inside = (t >= 0.2 + 0.0951 + c + 1e-4) & (t < 0.6 + c)
     assert np.all(res.decision[inside] == 0) and np.all(res.leakage_level[inside] == -1)
     assert np.all(off.decision[inside] >= 1)
     assert np.all(res.decision[t < 0.2] == off.decision[t < 0.2])

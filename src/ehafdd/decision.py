@@ -33,6 +33,16 @@ Decision rule (:class:`DecisionRule`), applied sample by sample, causally:
    interruption (a debounce).  This adds exactly ``confirm_s`` to every detection and
    isolation delay and suppresses every excursion shorter than ``confirm_s``: the
    stated price of fewer false alarms and fewer decision changes.
+4. *fixed lag* (``lag_s``, 0 = off): a change adopted by the confirmation is dated back
+   to the first sample of its uninterrupted candidate run, by at most ``lag_s``.  The
+   decision of the sample at time t then depends on the probabilities up to t + ``lag_s``
+   only and is final at t + ``lag_s``: a stream outputs every row ``lag_s`` late
+   (:class:`Decider` holds the last ``lag_s`` of decisions back, :meth:`Decider.flush`
+   releases them at the end of the stream).  With ``lag_s = confirm_s`` the change is
+   dated back to where its candidate began, and the confirmation's cost on the decision
+   column disappears while every excursion it suppresses stays suppressed: the same
+   changes, the same false-alarm count, each ``confirm_s`` earlier on the timeline, for a
+   latency of ``lag_s`` on every row.
 
 With ``threshold = 0``, ``hysteresis = 0`` and ``confirm_s = 0`` the rule is the plain
 argmax of the first release (``DiagnosisResult.decision``).  The rule acts on the

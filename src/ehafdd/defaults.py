@@ -56,7 +56,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from .errors import EhafddError, ParameterError
-from .measurements import DEFAULT_CUTOFF_HZ, estimate_measurement_noise, noise_window_mask
+from .measurements import DEFAULT_CUTOFF_HZ, command_is_steady, estimate_measurement_noise, steady_noise_window
 from .params import EHAParams, default_params, params_from_dict
 from .reference import R_SEGMENT_S
 
@@ -76,7 +76,13 @@ __all__ = [
     "r_window_warnings",
     "resolve_noise",
     "needs_log_file",
+    "r_window",
+    "R_SEARCH_S",
 ]
+
+#: A start-up-skipping R window (:attr:`DiagnosisConfig.r_settle_s` > 0) must start within this long
+#: after the first sample of the log [s].
+R_SEARCH_S = 10.0
 
 #: Kinds of bank.
 BANKS = ("interacting", "independent")
@@ -202,6 +208,13 @@ class DiagnosisConfig:
         Absolute window of eq. (6-8) instead of the head (the thesis segment 1.1-1.9 s).
     r_detrend : bool
         Remove a least-squares line per channel (else the channel mean).
+    r_settle_s : float
+        Start-up skip of the head window (0 = the first ``r_window_s`` seconds exactly): the
+        window is the first steady stretch of the pump-speed command from ``r_settle_s``
+        after its start (the log's start counts as a step: a log may start from rest), at
+        most ``r_window_s`` and at least half of it long, starting within the first
+        :data:`R_SEARCH_S` seconds (:func:`ehafdd.measurements.steady_noise_window`); the
+        plain head when no stretch qualifies.
     bank_params : {'thesis', 'plant-identified'}
         Packaged parameter set of the bank (``--params FILE`` replaces it).
     rule : DecisionRule
@@ -223,6 +236,7 @@ class DiagnosisConfig:
     r_window_s: float = 1.0
     r_segment_s: tuple[float, float] | None = None
     r_detrend: bool = True
+    r_settle_s: float = 0.0
     bank_params: str = "thesis"
     rule: DecisionRule = field(default_factory=DecisionRule)
     levels: bool = False
@@ -238,6 +252,8 @@ class DiagnosisConfig:
             raise ParameterError(f"r_source must be 'data', 'thesis' or a file path, got {self.r_source!r}")
         if not (math.isfinite(self.r_window_s) and self.r_window_s > 0):
             raise ParameterError(f"r_window_s must be a finite number of seconds > 0, got {self.r_window_s!r}")
+        if not (math.isfinite(self.r_settle_s) and self.r_settle_s >= 0):
+            raise ParameterError(f"r_settle_s must be a finite number of seconds >= 0, got {self.r_settle_s!r}")
         if not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0):
             raise ParameterError(f"cutoff_hz must be finite and > 0, got {self.cutoff_hz!r}")
         if self.r_segment_s is not None:
@@ -278,8 +294,13 @@ class DiagnosisConfig:
         """Where R comes from, in words."""
         if self.r_source == "thesis":
             return "R of the parameter file (thesis Section 6.1)"
-        where = (f"{self.r_segment_s[0]:g}-{self.r_segment_s[1]:g} s" if self.r_segment_s is not None
-                 else f"the first {self.r_window_s:g} s")  # fmt: skip
+        if self.r_segment_s is not None:
+            where = f"{self.r_segment_s[0]:g}-{self.r_segment_s[1]:g} s"
+        elif self.r_settle_s > 0:
+            where = (f"the first steady {self.r_window_s:g} s (from {self.r_settle_s:g} s after the start and after "
+                     f"any pump-speed step, within the first {R_SEARCH_S:g} s)")  # fmt: skip
+        else:
+            where = f"the first {self.r_window_s:g} s"
         how = ", detrended" if self.r_detrend else ""
         src = "the log" if self.r_source == "data" else Path(self.r_source).name
         if self.r_source != "data" and Path(self.r_source).suffix.lower() in (".toml", ".json"):
@@ -315,6 +336,7 @@ class DiagnosisConfig:
             "r_window_s": float(self.r_window_s),
             "r_segment_s": None if self.r_segment_s is None else list(self.r_segment_s),
             "r_detrend": self.r_detrend,
+            "r_settle_s": float(self.r_settle_s),
             "bank_params": self.bank_params,
             "rule": self.rule.to_dict(),
             "levels": self.levels,
@@ -422,9 +444,39 @@ def noise_from_data(
     ----------
     Thesis eq. (6-8), Section 6.1.
     """
-    return estimate_measurement_noise(run, config.filtered, segment_s=config.r_segment_s, detrend=config.r_detrend,
-                                      causal=config.causal, window_s=config.r_window_s,
+    return estimate_measurement_noise(run, config.filtered, segment_s=r_window(config, run)[0],
+                                      detrend=config.r_detrend, causal=config.causal, window_s=config.r_window_s,
                                       cutoff_hz=config.cutoff_hz, sample_time=sample_time)  # fmt: skip
+
+
+def r_window(config: DiagnosisConfig, run: pd.DataFrame) -> tuple[tuple[float, float] | None, bool]:
+    """The absolute window of eq. (6-8) that ``config`` names on ``run``, and whether the rows given decide it.
+
+    ``config.r_segment_s`` when set; else with ``r_settle_s > 0`` the steady window of
+    :func:`ehafdd.measurements.steady_noise_window` (the plain head when none qualifies);
+    else None (the first ``r_window_s`` seconds).  ``final`` is False while more rows of
+    the same log could still move the window (a stream reads on until it is True).
+
+    Parameters
+    ----------
+    config : DiagnosisConfig
+    run : DataFrame
+        The log, or its first rows (``t`` and ``omega_cmd``).
+
+    References
+    ----------
+    Thesis eq. (6-8), Section 6.1.
+    """
+    t = run["t"].to_numpy(dtype=float)
+    if config.r_segment_s is not None:
+        return config.r_segment_s, bool(t.size and t[-1] >= config.r_segment_s[1])
+    if config.r_settle_s <= 0:
+        return None, bool(t.size and t[-1] >= t[0] + config.r_window_s)
+    win, final = steady_noise_window(t, run["omega_cmd"].to_numpy(dtype=float), config.r_window_s,
+                                     config.r_settle_s, R_SEARCH_S)  # fmt: skip
+    if win is None and final and t.size:
+        win = (float(t[0]), float(t[0]) + config.r_window_s)  # the plain head
+    return win, final
 
 
 def _matrix(v: Any, n: int, where: str) -> NDArray[np.float64]:
@@ -504,7 +556,10 @@ def r_window_warnings(config: DiagnosisConfig, run: pd.DataFrame, noise: dict[st
         The bank's parameters (their R is the yardstick).
     """
     t = run["t"].to_numpy(dtype=float)
-    sel = noise_window_mask(t, config.r_segment_s, config.r_window_s)
+    win = r_window(config, run)[0]
+    if win is None:
+        win = (float(t[0]), float(t[0]) + config.r_window_s) if t.size else (0.0, 0.0)
+    sel = (t >= win[0]) & (t < win[1])
     out: list[str] = []
     if "condition" in run.columns:
         c = run["condition"].to_numpy()[sel]
@@ -512,10 +567,8 @@ def r_window_warnings(config: DiagnosisConfig, run: pd.DataFrame, noise: dict[st
         if other:
             out.append(f"the R window holds condition(s) {', '.join(map(str, other))}, not only normal running")
     om = run["omega_cmd"].to_numpy(dtype=float)[sel]
-    if om.size:
-        span = float(np.max(om) - np.min(om))
-        if span > max(0.1 * float(np.mean(np.abs(om))), 5.0):
-            out.append(f"the pump-speed command is not steady in the R window (range {span:.1f} rad/s)")
+    if not command_is_steady(om):
+        out.append(f"the pump-speed command is not steady in the R window (range {float(np.ptp(om)):.1f} rad/s)")
     ref = np.diag(params.filters.measurement_cov("svsf", config.filtered))
     est = np.diag(noise["svsf"])
     for i, what in ((1, "velocity"), (3, "pressure")):

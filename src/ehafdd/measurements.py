@@ -88,6 +88,8 @@ __all__ = [
     "measurement_model",
     "estimate_measurement_noise",
     "noise_window_mask",
+    "command_is_steady",
+    "steady_noise_window",
 ]
 
 #: Default low-pass cut-off [Hz]: 1.1 x 50 Hz (above the 40 Hz highest bandwidth of Table 5-8).
@@ -603,6 +605,107 @@ def noise_window_mask(t: ArrayLike, segment_s: tuple[float, float] | None, windo
         t0 = float(tt[0]) if tt.size else 0.0
         return (tt >= t0) & (tt < t0 + float(window_s))
     return (tt >= float(segment_s[0])) & (tt < float(segment_s[1]))
+
+
+def command_is_steady(omega: ArrayLike) -> bool:
+    """The steadiness test of a pump-speed command over a window: range <= max(10 % of its mean magnitude, 5 rad/s).
+
+    Parameters
+    ----------
+    omega : array_like
+        Command over the window [rad/s] (empty: steady).
+    """
+    om = np.asarray(omega, dtype=float)
+    if om.size == 0:
+        return True
+    return bool(float(np.ptp(om)) <= max(0.1 * float(np.mean(np.abs(om))), 5.0))
+
+
+def _stretch_end(om: NDArray[np.float64], i0: int, stop: int) -> int:
+    """First index after ``i0`` (up to ``stop``) at which ``om[i0:k + 1]`` fails :func:`command_is_steady`."""
+    seg = om[i0:stop]
+    hi = np.maximum.accumulate(seg)
+    lo = np.minimum.accumulate(seg)
+    mean = np.cumsum(np.abs(seg)) / np.arange(1, seg.size + 1)
+    bad = (hi - lo) > np.maximum(0.1 * mean, 5.0)
+    return i0 + int(np.argmax(bad)) if bad.any() else stop
+
+
+def steady_noise_window(
+    t: ArrayLike,
+    omega: ArrayLike,
+    window_s: float,
+    settle_s: float,
+    search_s: float = 10.0,
+    min_s: float | None = None,
+) -> tuple[tuple[float, float] | None, bool]:
+    r"""The head window of eq. (6-8) that skips start-up transients: the first steady stretch of the command.
+
+    The log is cut into *stretches* over which the pump-speed command passes
+    :func:`command_is_steady` (a stretch ends at the first sample that would make it fail);
+    the log's start counts as a step, since a log may start from rest.  The window is
+    ``[a, b)`` with ``a`` = the start of the first stretch that qualifies plus
+    ``settle_s`` (the actuator's transient after a step), ``b = min(a + window_s,`` end
+    of the stretch``)``; a stretch qualifies when ``b - a >= min_s`` and ``a`` lies within
+    the first ``search_s`` seconds of the log.  None when no stretch qualifies (the caller
+    then uses the plain head, and the steadiness warning says why).
+
+    The window depends only on the samples before its end, so a stream read up to the
+    point where the window is ``final`` gives the same window as the whole log.
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Sample times [s].
+    omega : array_like, shape (T,)
+        Pump-speed command [rad/s].
+    window_s : float
+        Longest window [s].
+    settle_s : float
+        Skip after the start of a stretch [s].
+    search_s : float
+        The window must start within this long after the first sample [s].
+    min_s : float, optional
+        Shortest window [s] (default ``window_s / 2``).
+
+    Returns
+    -------
+    window : (float, float) or None
+        Absolute bounds ``(a, b)`` [s].
+    final : bool
+        The samples given decide it: more samples of the same log cannot change it.
+
+    References
+    ----------
+    Thesis eq. (6-8) and Section 6.1 (R on a constant-speed segment of Test 1, after the
+    start-up of the run).
+    """
+    tt = np.asarray(t, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    if tt.size == 0:
+        return None, False
+    if om.shape != tt.shape:
+        raise DataError(f"omega must have the shape of t {tt.shape}, got {om.shape}")
+    w, settle, search = float(window_s), float(settle_s), float(search_s)
+    shortest = 0.5 * w if min_s is None else float(min_s)
+    t0, t_end = float(tt[0]), float(tt[-1])
+    # no window starting within the search can reach past this index
+    stop = min(int(np.searchsorted(tt, t0 + search + settle + w, side="right")) + 1, tt.size)
+    i0 = 0
+    while i0 < stop:
+        a = float(tt[i0]) + settle
+        if a > t0 + search:
+            return None, True
+        e = _stretch_end(om, i0, stop)
+        if e < stop:  # the stretch ended at t[e]: decided
+            b = min(a + w, float(tt[e]))
+            if b - a >= shortest:
+                return (a, b), True
+            i0 = e
+            continue
+        # steady up to the last sample looked at: the full window, once the data reach its end
+        return ((a, a + w), True) if t_end >= a + w else (None, False)
+    return None, t_end >= t0 + search
 
 
 def estimate_measurement_noise(

@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 
 from ._atomic import AtomicWriter, remove_stale_temps, temp_path_for
-from .defaults import DecisionRule, DiagnosisConfig, bank_parameters, resolve_noise
+from .defaults import DecisionRule, DiagnosisConfig, bank_parameters, r_window, resolve_noise
 from .degradation import PrognosisEvent, SeverityMonitor
 from .errors import DataError, EhafddError
 from .imm import DEFAULT_HYSTERESIS, MISSING, SMOOTHING_WINDOW, BankSpec, IMMRunner, likelihood_status
@@ -56,6 +56,7 @@ __all__ = [
     "ConditionMonitor",
     "prepare_monitor",
     "read_head",
+    "read_head_until",
     "MonitorSummary",
     "ProbabilityWriter",
     "run_monitor",
@@ -349,6 +350,38 @@ def read_head(
     return head, itertools.chain(got, it)
 
 
+def read_head_until(
+    chunks: Iterable[pd.DataFrame], done: Callable[[pd.DataFrame], bool]
+) -> tuple[pd.DataFrame | None, Iterator[pd.DataFrame]]:
+    """Read ``chunks`` until ``done(rows read so far)`` or the end; give them back too.
+
+    Parameters
+    ----------
+    chunks : iterable of DataFrame
+    done : callable
+        Called with the rows read so far after each chunk.
+
+    Returns
+    -------
+    head : DataFrame or None
+        The rows read (None when none).
+    chunks : iterator of DataFrame
+        The same stream from its first row.
+    """
+    it = iter(chunks)
+    got: list[pd.DataFrame] = []
+    head = None
+    for chunk in it:
+        if len(chunk) == 0:
+            continue
+        got.append(chunk)
+        head = pd.concat(got, ignore_index=True) if len(got) > 1 else chunk
+        got = [head]
+        if done(head):
+            break
+    return head, itertools.chain(got, it)
+
+
 def prepare_monitor(
     config: DiagnosisConfig,
     chunks: Iterable[pd.DataFrame],
@@ -359,7 +392,8 @@ def prepare_monitor(
     """A :class:`ConditionMonitor` running ``config`` on a stream (the library form of ``ehafdd monitor``).
 
     With ``config.r_source == 'data'`` the stream is read up to the end of the R window
-    first (the first ``r_window_s`` seconds, or up to ``r_segment_s``), R is estimated on
+    first (the first ``r_window_s`` seconds, up to ``r_segment_s``, or with ``r_settle_s``
+    until the steady window is decided: :func:`ehafdd.defaults.r_window`), R is estimated on
     those rows by eq. (6-8) once (:func:`ehafdd.defaults.resolve_noise`), and the stream
     is then diagnosed from its first row: the result equals
     :func:`ehafdd.imm.diagnose` with the same configuration on the whole log.  A stream
@@ -396,7 +430,11 @@ def prepare_monitor(
     p = bank_parameters(config) if params is None else params
     head = None
     it: Iterator[pd.DataFrame] = iter(chunks)
-    if config.r_source == "data":
+    if config.r_source == "data" and config.r_segment_s is None and config.r_settle_s > 0:
+        head, it = read_head_until(it, lambda rows: r_window(config, rows)[1])
+        if head is None:
+            raise DataError("no data rows in the stream")
+    elif config.r_source == "data":
         stop = None if config.r_segment_s is None else config.r_segment_s[1]
         if stop is None:
             first = next(it, None)

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from ehafdd.cli import main
+from ehafdd.defaults import PRODUCT
 from ehafdd.model import simulate_lumped
 from ehafdd.params import default_params
 
@@ -27,8 +28,9 @@ def run_df():
                          "delta_p_pa": x[:, 3] + rng.normal(0, 5.2e4, n), "condition": cond})  # fmt: skip
 
 
-def _confirmed_argmax(p, confirm):
-    """Reference of the product rule written out: the argmax must hold confirm + 1 samples to replace the decision."""
+def _confirmed_argmax(p, confirm, lag=0):
+    """Reference of the product rule written out: the argmax must hold confirm + 1 samples to replace the decision;
+    with a fixed lag the change is dated back to where its candidate began, by at most ``lag`` samples."""
     out = np.empty(p.shape[0], dtype=np.int64)
     d, cand, run = -1, -1, 0
     for k, c in enumerate(np.argmax(p, axis=1)):
@@ -39,6 +41,7 @@ def _confirmed_argmax(p, confirm):
             run = run + 1 if c == cand else 1
             cand = c
             if run > confirm:
+                out[k - min(run - 1, lag) : k] = c
                 d, cand, run = c, -1, 0
         out[k] = d
     return out
@@ -68,8 +71,9 @@ def test_diagnose_json_and_output(run_df, tmp_path, capsys, fmt):
     assert summary["final_mode"] in values[counts == counts.max()]
     assert smooth.shape == raw.shape
     truth = run_df["condition"].to_numpy()
-    # decisions: the product rule (argmax confirmed for 200 ms = 2000 samples) on the smoothed probabilities
-    np.testing.assert_array_equal(dec, _confirmed_argmax(smooth, 2000) + 1)
+    # decisions: the product rule (argmax confirmed for confirm_s, dated back by lag_s) on the smoothed probabilities
+    confirm, lag = round(PRODUCT.rule.confirm_s / 1e-4), round(PRODUCT.rule.lag_s / 1e-4)
+    np.testing.assert_array_equal(dec, _confirmed_argmax(smooth, confirm, lag) + 1)
     assert {"leakage_level", "friction_level"} <= set(table.columns)
     assert summary["accuracy"] == pytest.approx(np.mean(dec == truth))
     assert summary["coverage"] == 1.0 and summary["unknown_share"] == 0.0

@@ -202,6 +202,11 @@ def add_config_options(p: argparse.ArgumentParser, zero_phase: bool = True, leve
                    help=f"window of R by eq. 6-8: S seconds at the start of the log (or of the calibration log; "
                    f"default {PRODUCT.r_window_s:g}), or A:B seconds of its time column (--thesis: "
                    f"{seg[0]:g}:{seg[1]:g}, means removed instead of a line)")  # fmt: skip
+    g.add_argument("--r-settle", type=float, default=None, metavar="S",
+                   help="start-up skip of the data R window: eq. 6-8 on the first steady stretch of the pump-speed "
+                   "command, from S seconds after the log's start and after any step (at most --r-window seconds, "
+                   f"at least half; the plain head when none within the first 10 s); default {PRODUCT.r_settle_s:g} "
+                   "(0 = the first --r-window seconds exactly; an explicit --r-window S sets 0)")  # fmt: skip
     g.add_argument("--hysteresis", type=float, default=None, metavar="H",
                    help="probability margin a new condition needs over the decided one (default "
                    f"{PRODUCT.rule.hysteresis:g})")  # fmt: skip
@@ -273,7 +278,13 @@ def config_from_args(args: argparse.Namespace, stream: bool = False) -> tuple[An
         given.append(f"--r-source {rs}")
     if args.r_window is not None:
         ch.update(_r_window(str(args.r_window)))
+        ch["r_settle_s"] = 0.0  # an explicit window is used exactly
         given.append(f"--r-window {args.r_window}")
+    if getattr(args, "r_settle", None) is not None:
+        if not (math.isfinite(args.r_settle) and args.r_settle >= 0):
+            raise EhafddError(f"--r-settle must be a finite number of seconds >= 0, got {args.r_settle}")
+        ch["r_settle_s"] = float(args.r_settle)
+        given.append(f"--r-settle {args.r_settle:g}")
     if args.cutoff is not None:
         if not (math.isfinite(args.cutoff) and args.cutoff > 0):
             raise EhafddError(f"--cutoff must be finite and > 0 Hz, got {args.cutoff}")
