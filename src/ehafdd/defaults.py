@@ -10,8 +10,10 @@ from, the bank's parameter set and the decision rule.  Two named instances:
     (``ehafdd evaluate``): IMM-SVSF-VBL, independent bank, filtered causal measurements,
     R by eq. (6-8) on the first second of the log itself (each channel detrended), the
     bank's leakage and friction laws identified on the plant over 15-150 rad/s (the
-    packaged file ``plant_identified.toml``), a 200 ms confirmation of every change,
-    nothing named while the trailing-mean pump speed is below 5 rad/s (undetermined at
+    packaged file ``plant_identified.toml``), a 150 ms confirmation of every change with a
+    fixed lag of 150 ms (a confirmed change is dated back to where its candidate began;
+    every output row is final, and a stream writes it, 150 ms after its sample), nothing
+    named while the trailing-mean pump speed is below 5 rad/s (undetermined at
     standstill, where no condition can be told from another), and the leakage / friction
     level columns.  ``ehafdd diagnose`` and ``ehafdd monitor``
     run it unless told otherwise; the benchmark's product configuration
@@ -357,7 +359,7 @@ PRODUCT = DiagnosisConfig(
     r_segment_s=None,
     r_detrend=True,
     bank_params="plant-identified",
-    rule=DecisionRule(confirm_s=0.2, min_speed_rad_s=5.0),
+    rule=DecisionRule(confirm_s=0.15, min_speed_rad_s=5.0, lag_s=0.15),
     levels=True,
 )
 

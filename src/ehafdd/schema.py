@@ -279,7 +279,8 @@ DIAGNOSE_JSON_KEYS: tuple[JsonKey, ...] = (
         "config",
         "object",
         "the diagnosis configuration (ehafdd.defaults.DiagnosisConfig.to_dict: name 'product', 'thesis' or 'custom', "
-        "strategy, bank, filtered, zero_phase, cutoff_hz, r_source, r_window_s, r_segment_s, r_detrend, bank_params, "
+        "strategy, bank, filtered, zero_phase, cutoff_hz, r_source, r_window_s, r_segment_s, r_detrend, r_settle_s, "
+        "bank_params, "
         "rule (with lag_s, the fixed lag), levels, decision_latency_s: the time after a sample at which its "
         "decision is final and written, 0 for a causal rule) plus description (the line printed on stderr), params "
         "(the bank's parameter set), r_diag (diagonal of the SVSF R used) and r_warnings (reasons not to trust a "
