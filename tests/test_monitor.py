@@ -34,7 +34,7 @@ from ehafdd.monitor import ConditionMonitor, run_monitor
 #: The first release's defaults (printed R and parameters, IMM, unfiltered, hysteresis 0.1, no hold): the
 #: tests of the stream's mechanics below compare against library calls with those settings.
 FIRST_RELEASE = ["--r-source", "thesis", "--bank-params", "thesis", "--bank", "interacting", "--no-filtered",
-                 "--hysteresis", "0.1", "--hold", "0", "--no-levels"]  # fmt: skip
+                 "--hysteresis", "0.1", "--hold", "0", "--lag", "0", "--no-levels"]  # fmt: skip
 
 N = 6000
 SWITCH = 3000

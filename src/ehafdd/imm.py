@@ -1078,7 +1078,10 @@ class IMMRunner:
 
     @property
     def decision(self) -> int | None:
-        """The decision of the last sample processed (None before the first; -1 if its likelihood was lost)."""
+        """The decision of the last row output (None before the first; -1 if its likelihood was lost).
+
+        Without a fixed lag the last sample processed; with one, :attr:`lag` samples earlier until :meth:`flush`.
+        """
         return self._last_decision
 
     def process(self, chunk: pd.DataFrame) -> DiagnosisResult:
