@@ -18,9 +18,15 @@ The pipeline of ``ehafdd monitor``, usable from Python:
    row group to a temporary file and renamed into place only when the stream ended
    normally (:class:`ProbabilityWriter`).
 
+With a fixed-lag decision rule (``DecisionRule.lag_s``) every row and event is output
+``lag_s`` after its sample, once its decision is final: a written row is never
+rewritten, and at the end of the stream :meth:`ConditionMonitor.flush` outputs the rows
+still held (:func:`run_monitor` calls it).
+
 Memory is bounded by the chunk size: the carried state is the bank (n modes x 4 x 4),
 the filter state of the measurements, the last ``smoothing_window - 1`` probabilities,
-the decision trigger and at most one row group of decimated output.
+the decision trigger (with the rows held for a fixed lag) and at most one row group of
+decimated output.
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from ._atomic import AtomicWriter, remove_stale_temps, temp_path_for
-from .defaults import DecisionRule, DiagnosisConfig, bank_parameters, resolve_noise
+from .defaults import DecisionRule, DiagnosisConfig, bank_parameters, r_window, resolve_noise
 from .degradation import PrognosisEvent, SeverityMonitor
 from .errors import DataError, EhafddError
 from .imm import DEFAULT_HYSTERESIS, MISSING, SMOOTHING_WINDOW, BankSpec, IMMRunner, likelihood_status
@@ -52,6 +58,7 @@ __all__ = [
     "ConditionMonitor",
     "prepare_monitor",
     "read_head",
+    "read_head_until",
     "MonitorSummary",
     "ProbabilityWriter",
     "run_monitor",
@@ -66,7 +73,9 @@ class ChangeEvent:
     Attributes
     ----------
     t : float
-        Time of the sample at which the change was decided [s].
+        Time of the sample from which the new decision holds [s]: the sample at which the
+        change was decided, or with a fixed lag (``DecisionRule.lag_s``) the first sample
+        of its candidate run (the event is reported up to ``lag_s`` later).
     sample : int
         Its 0-based index in the stream.
     from_condition : int or None
@@ -144,7 +153,12 @@ _TEST_WORDS = (("dropout_", "dropout"), ("stuck_", "stuck"), ("consistency", "in
 
 
 class _Checks:
-    """The sensor-fault and novelty tests of a stream, with their start/end events (carried state)."""
+    """The sensor-fault and novelty tests of a stream, with their start/end events (carried state).
+
+    The sensor-fault tests run on the input chunks (before the bank); their verdicts and the
+    pump-speed command wait in a queue for the bank's output rows, which come out in order
+    (with a fixed lag, later than their input).
+    """
 
     def __init__(self, novelty: Any, isolation: Any, drop: bool, keep_consistency: bool):
         from .isolation import StreamingIsolation
@@ -154,6 +168,9 @@ class _Checks:
         self.isolation = None if isolation is None else StreamingIsolation(isolation)
         self.drop = bool(drop)
         self.keep_consistency = keep_consistency
+        self._om = np.empty(0)
+        self._names = np.empty(0, dtype="<U8")
+        self._words = np.empty(0, dtype=object)
         self.unknown_on: float | None = None
         self.sensor_on: tuple[str, float] | None = None
         self.unknown_samples = 0
@@ -161,27 +178,35 @@ class _Checks:
         self.n_unknown_events = 0
         self.n_sensor_events = 0
 
-    def before(self, chunk: pd.DataFrame) -> tuple[pd.DataFrame, Any]:
-        """The sensor-fault tests of the chunk; the chunk with flagged samples dropped (``drop``)."""
+    def before(self, chunk: pd.DataFrame) -> pd.DataFrame:
+        """Run the sensor-fault tests on the chunk; queue their verdicts; the chunk to diagnose (``drop``)."""
+        om = chunk["omega_cmd"].to_numpy(dtype=float)
+        self._om = np.concatenate([self._om, om])
         if self.isolation is None:
-            return chunk, None
+            return chunk
         from .isolation import drop_flagged
 
         iso = self.isolation.process(chunk)
-        return (drop_flagged(chunk, iso) if self.drop else chunk), iso
+        names = np.asarray(iso.sensor_fault)
+        self._names = np.concatenate([self._names, names])
+        self._words = np.concatenate([self._words, _test_words(iso.tests, names)])
+        return drop_flagged(chunk, iso) if self.drop else chunk
 
-    def after(
-        self, res: Any, iso: Any, first_sample: int, omega_cmd: NDArray[np.float64]
-    ) -> tuple[Any, NDArray[np.str_] | None, list[CheckEvent]]:
-        """The chunk's result with the verdicts applied, the named sensors, and the events."""
+    def after(self, res: Any, first_sample: int) -> tuple[Any, NDArray[np.str_] | None, list[CheckEvent]]:
+        """The output rows ``res`` with the verdicts applied, the named sensors, and the events."""
         import dataclasses
 
         from .novelty import apply_checks
 
+        m = int(np.asarray(res.decision).shape[0])
+        om, self._om = self._om[:m], self._om[m:]
+        names = words = None
+        if self.isolation is not None:
+            names, self._names = self._names[:m], self._names[m:]
+            words, self._words = self._words[:m], self._words[m:]
         unknown = None
         if self.novelty is not None:
-            unknown = self.novelty.unknown(res.nis, res.smoothed_probabilities, omega_cmd)
-        names = None if iso is None else np.asarray(iso.sensor_fault)
+            unknown = self.novelty.unknown(res.nis, res.smoothed_probabilities, om)
         out = apply_checks(res, unknown, names, dropped=self.drop)
         if not self.keep_consistency:
             out = dataclasses.replace(out, nis=None, covariance=None)
@@ -196,10 +221,11 @@ class _Checks:
                     self.n_unknown_events += 1
                     events.append(CheckEvent(float(t[k]), first_sample + int(k), "unknown", "start"))
                 else:
+                    assert self.unknown_on is not None
                     events.append(CheckEvent(float(t[k]), first_sample + int(k), "unknown", "end",
-                                             since=float(self.unknown_on)))  # type: ignore[arg-type]  # fmt: skip
+                                             since=self.unknown_on))  # fmt: skip
                     self.unknown_on = None
-        if names is not None:
+        if names is not None and words is not None:
             for name, c in zip(*np.unique(names[names != ""], return_counts=True), strict=True):
                 self.sensor_samples[str(name)] = self.sensor_samples.get(str(name), 0) + int(c)
             cur = "" if self.sensor_on is None else self.sensor_on[0]
@@ -213,7 +239,7 @@ class _Checks:
                     self.sensor_on = (str(names[k]), float(t[k]))
                     self.n_sensor_events += 1
                     events.append(CheckEvent(float(t[k]), first_sample + int(k), "sensor", "start",
-                                             sensor=str(names[k]), test=_test_words(iso.tests, int(k), str(names[k]))))  # fmt: skip
+                                             sensor=str(names[k]), test=str(words[k])))  # fmt: skip
         return out, names, events
 
     def summary(self, n_samples: int) -> dict[str, Any]:
@@ -231,13 +257,21 @@ class _Checks:
         return out
 
 
-def _test_words(tests: pd.DataFrame, k: int, sensor: str) -> str:
-    """What the tests of ``sensor`` saw at row ``k`` (words of :data:`_TEST_WORDS`)."""
-    fired = [c for c in tests.columns if c != "t" and bool(tests[c].iloc[k]) and _test_sensor(c) in (sensor, "")]
-    for prefix, words in _TEST_WORDS:
-        if any(c.startswith(prefix) for c in fired):
-            return words
-    return "held after a test fired"
+def _test_words(tests: pd.DataFrame, names: NDArray[np.str_]) -> NDArray[np.object_]:
+    """What the tests of each row's named sensor saw (words of :data:`_TEST_WORDS`; ``""`` where none is named)."""
+    words = np.full(names.shape[0], "", dtype=object)
+    named = names != ""
+    if not named.any():
+        return words
+    words[named] = "held after a test fired"
+    for prefix, word in reversed(_TEST_WORDS):  # the first entry wins: assigned last
+        for s in ("delta_p", "p_a", "p_b", "position"):
+            cols = [c for c in tests.columns if c.startswith(prefix) and _test_sensor(c) in (s, "")]
+            if not cols:
+                continue
+            fired = np.any(tests[cols].to_numpy(dtype=bool), axis=1)
+            words[named & (names == s) & fired] = word
+    return words
 
 
 def _test_sensor(test: str) -> str:
@@ -300,8 +334,8 @@ class ConditionMonitor:
     novelty : NoveltyConfig, optional
         The windowed-NIS novelty test (:class:`ehafdd.novelty.StreamingNovelty`): decision
         -1 and levels -1 where no condition of the bank fits, :class:`CheckEvent` starts and
-        ends in :attr:`check_events`.  The NIS is computed for it; the ``var_`` / ``nis_``
-        columns appear only with ``consistency``.
+        ends in :attr:`check_events`.  The per-mode NIS is computed for it; the ``var_`` /
+        ``nis_`` columns appear only with ``consistency``.
     isolation : IsolationConfig, optional
         The sensor-fault tests (:class:`ehafdd.isolation.StreamingIsolation`): a
         ``sensor_fault`` column, decision -1 where a sensor is named (unless
@@ -355,9 +389,8 @@ class ConditionMonitor:
         self.missing = missing
         self._checks = None if novelty is None and isolation is None else _Checks(novelty, isolation, drop_flagged,
                                                                                   consistency)  # fmt: skip
-        #: Check events (novelty, named sensors) of the last processed chunk.
+        #: Check events (novelty, named sensors) of the rows output by the last :meth:`process` / :meth:`flush`.
         self.check_events: list[CheckEvent] = []
-        self._last_out: int | None = None
         want: bool | str = True if consistency else ("nis" if novelty is not None else False)
         p = default_params() if params is None else params
         cut = DEFAULT_CUTOFF_HZ if cutoff_hz is None else float(cutoff_hz)
@@ -373,6 +406,12 @@ class ConditionMonitor:
         self.hold = self.runner.hold
         self.rule = self.runner.rule
         self.n_samples = 0
+        #: Rows output so far (with a fixed lag, ``lag`` fewer than :attr:`n_samples` until :meth:`flush`).
+        self.n_output = 0
+        #: Fixed lag of the decisions in samples (``rule.lag_s``): every output row is final this many samples late.
+        self.lag = self.runner.lag
+        self._held_chunk: pd.DataFrame | None = None  # input rows not output yet (severity under a fixed lag)
+        self._d0: int | None = None  # decision of the last row output
         self.severity = SeverityMonitor(p, thresholds=thresholds) if severity else None
         #: Prognosis events of the last processed chunk (with ``severity``).
         self.prognosis_events: list[PrognosisEvent] = []
@@ -389,11 +428,11 @@ class ConditionMonitor:
     @property
     def decision(self) -> int | None:
         """Currently decided condition number (None before the first sample; -1: unknown or lost likelihood)."""
-        return self.runner.decision if self._checks is None else self._last_out
+        return self.runner.decision if self._checks is None else self._d0
 
     def check_summary(self) -> dict[str, Any]:
         """Counts of the checks that are on: ``novelty`` and ``sensor_faults`` objects (empty when off)."""
-        return {} if self._checks is None else self._checks.summary(self.n_samples)
+        return {} if self._checks is None else self._checks.summary(self.n_output)
 
     def process(self, chunk: pd.DataFrame) -> tuple[list[ChangeEvent], pd.DataFrame]:
         """Diagnose the next validated chunk.
@@ -423,18 +462,35 @@ class ConditionMonitor:
                     f"{int(bad.sum())} missing measurement(s), first at stream sample "
                     f"{self.n_samples + int(np.argmax(bad))}; use missing='predict' (--missing predict) to mask them"
                 )
-        d0 = self.decision
-        iso = None
+        self.n_samples += n
         if self._checks is not None:
-            chunk, iso = self._checks.before(chunk)
+            chunk = self._checks.before(chunk)  # the sensor-fault tests on the raw rows; flagged samples dropped
         res = self.runner.process(chunk)
+        if self.lag and self.severity is not None and self._held_chunk is not None:
+            chunk = pd.concat([self._held_chunk, chunk], ignore_index=True)  # the input rows of res come first
+        return self._output(res, chunk)
+
+    def flush(self) -> tuple[list[ChangeEvent], pd.DataFrame]:
+        """Events and rows still held at the end of the stream (fixed lag; none without one).
+
+        Returns
+        -------
+        events : list of ChangeEvent
+        decimated : pandas.DataFrame
+            As :meth:`process`; after it, every row of the stream has been output.
+        """
+        chunk = self._held_chunk if self._held_chunk is not None else pd.DataFrame()
+        return self._output(self.runner.flush(), chunk)
+
+    def _output(self, res: Any, chunk: pd.DataFrame) -> tuple[list[ChangeEvent], pd.DataFrame]:
+        """Events and decimated rows of the rows that became final (``res``; ``chunk``: their input rows first)."""
         names = None
         if self._checks is not None:
-            om = chunk["omega_cmd"].to_numpy(dtype=float)
-            res, names, self.check_events = self._checks.after(res, iso, self.n_samples, om)
-            self._last_out = int(res.decision[-1])
+            res, names, self.check_events = self._checks.after(res, self.n_output)
         dec = res.decision
-        prev = np.concatenate(([DECISION_NONE if d0 is None else d0], dec[:-1]))
+        prev = np.concatenate(([DECISION_NONE if self._d0 is None else self._d0], dec[:-1]))
+        if dec.shape[0]:
+            self._d0 = int(dec[-1])
         col = {int(c): j for j, c in enumerate(self.modes)}
         t = res.t
         events = []
@@ -443,19 +499,28 @@ class ConditionMonitor:
             events.append(
                 ChangeEvent(
                     t=float(t[k]),
-                    sample=self.n_samples + int(k),
+                    sample=self.n_output + int(k),
                     from_condition=None if prev[k] == DECISION_NONE else int(prev[k]),
                     to_condition=int(dec[k]),
                     probability=float("nan") if j is None else float(res.smoothed_probabilities[k, j]),
                 )
             )
-        first = (-self.n_samples) % self.decimate
-        self.n_samples += n
+        m = dec.shape[0]
+        first = (-self.n_output) % self.decimate
+        self.n_output += m
         keep = slice(first, None, self.decimate) if self.decimate > 1 else slice(None)
         table = res.rows(keep).to_pandas()
         if names is not None:
             table["sensor_fault"] = pd.array(names[keep].astype(str), dtype="string")
         if self.severity is not None:
+            if self.lag:
+                self._held_chunk = chunk.iloc[m:].reset_index(drop=True)
+                chunk = chunk.iloc[:m]
+            if m == 0:
+                self.prognosis_events = []
+                for name in SEVERITY_COLUMNS:
+                    table[name] = np.zeros(0)
+                return events, table
             sev, self.prognosis_events = self.severity.update(
                 chunk["t"].to_numpy(dtype=float),
                 chunk["omega_cmd"].to_numpy(dtype=float),
@@ -501,6 +566,38 @@ def read_head(
     return head, itertools.chain(got, it)
 
 
+def read_head_until(
+    chunks: Iterable[pd.DataFrame], done: Callable[[pd.DataFrame], bool]
+) -> tuple[pd.DataFrame | None, Iterator[pd.DataFrame]]:
+    """Read ``chunks`` until ``done(rows read so far)`` or the end; give them back too.
+
+    Parameters
+    ----------
+    chunks : iterable of DataFrame
+    done : callable
+        Called with the rows read so far after each chunk.
+
+    Returns
+    -------
+    head : DataFrame or None
+        The rows read (None when none).
+    chunks : iterator of DataFrame
+        The same stream from its first row.
+    """
+    it = iter(chunks)
+    got: list[pd.DataFrame] = []
+    head = None
+    for chunk in it:
+        if len(chunk) == 0:
+            continue
+        got.append(chunk)
+        head = pd.concat(got, ignore_index=True) if len(got) > 1 else chunk
+        got = [head]
+        if done(head):
+            break
+    return head, itertools.chain(got, it)
+
+
 def prepare_monitor(
     config: DiagnosisConfig,
     chunks: Iterable[pd.DataFrame],
@@ -511,7 +608,8 @@ def prepare_monitor(
     """A :class:`ConditionMonitor` running ``config`` on a stream (the library form of ``ehafdd monitor``).
 
     With ``config.r_source == 'data'`` the stream is read up to the end of the R window
-    first (the first ``r_window_s`` seconds, or up to ``r_segment_s``), R is estimated on
+    first (the first ``r_window_s`` seconds, up to ``r_segment_s``, or with ``r_settle_s``
+    until the steady window is decided: :func:`ehafdd.defaults.r_window`), R is estimated on
     those rows by eq. (6-8) once (:func:`ehafdd.defaults.resolve_noise`), and the stream
     is then diagnosed from its first row: the result equals
     :func:`ehafdd.imm.diagnose` with the same configuration on the whole log.  A stream
@@ -546,9 +644,23 @@ def prepare_monitor(
     if config.zero_phase:
         raise EhafddError("a stream has causal measurements only: use a configuration with zero_phase=False")
     p = bank_parameters(config) if params is None else params
+    drop_cfg = options.get("isolation") if options.get("drop_flagged") else None
+
+    def dropped(rows: pd.DataFrame) -> pd.DataFrame:
+        """The rows as the bank sees them (flagged sensors dropped, as the batch diagnose does before R)."""
+        if drop_cfg is None:
+            return rows
+        from .isolation import drop_flagged, isolate_sensor_faults
+
+        return drop_flagged(rows, isolate_sensor_faults(rows, drop_cfg))
+
     head = None
     it: Iterator[pd.DataFrame] = iter(chunks)
-    if config.r_source == "data":
+    if config.r_source == "data" and config.r_segment_s is None and config.r_settle_s > 0:
+        head, it = read_head_until(it, lambda rows: r_window(config, dropped(rows))[1])
+        if head is None:
+            raise DataError("no data rows in the stream")
+    elif config.r_source == "data":
         stop = None if config.r_segment_s is None else config.r_segment_s[1]
         if stop is None:
             first = next(it, None)
@@ -557,11 +669,7 @@ def prepare_monitor(
             it = itertools.chain([first], it)
             stop = float(first["t"].iloc[0]) + config.r_window_s
         head, it = read_head(it, stop)
-    if head is not None and options.get("drop_flagged") and options.get("isolation") is not None:
-        from .isolation import drop_flagged, isolate_sensor_faults
-
-        head = drop_flagged(head, isolate_sensor_faults(head, options["isolation"]))  # as the batch diagnose
-    pr, warnings = resolve_noise(config, p, head, r_log)
+    pr, warnings = resolve_noise(config, p, None if head is None else dropped(head), r_log)
     mon = ConditionMonitor(config.strategy, params=pr, filtered=config.filtered, cutoff_hz=config.cutoff_hz,
                            interacting=config.interacting, rule=config.rule, levels=config.levels,
                            **options)  # fmt: skip
@@ -795,32 +903,37 @@ def run_monitor(
     t_first = t_last = None
     template = None
     stopped = "end"
+
+    def emit(events: list[ChangeEvent], dec: pd.DataFrame) -> None:
+        nonlocal n_events, n_prognosis, last_severity, template
+        if template is None:
+            template = dec.iloc[:0]
+        for ev in events:
+            n_events += 1
+            if on_event is not None:
+                on_event(ev)
+        if on_check is not None:
+            for ce in monitor.check_events:
+                on_check(ce)
+        for pe in monitor.prognosis_events:
+            n_prognosis += 1
+            if on_prognosis is not None:
+                on_prognosis(pe)
+        if monitor.severity is not None and len(dec):
+            last_severity = {k: float(dec[k].iloc[-1]) for k in SEVERITY_COLUMNS if k in dec.columns}
+        if writer is not None:
+            writer.write(dec)
+
     try:
         try:
             for chunk in chunks:
                 if len(chunk) == 0:
                     continue
                 events, dec = monitor.process(chunk)
-                if template is None:
-                    template = dec.iloc[:0]
                 if t_first is None:
                     t_first = float(chunk["t"].iloc[0])
                 t_last = float(chunk["t"].iloc[-1])
-                for ev in events:
-                    n_events += 1
-                    if on_event is not None:
-                        on_event(ev)
-                if on_check is not None:
-                    for ce in monitor.check_events:
-                        on_check(ce)
-                for pe in monitor.prognosis_events:
-                    n_prognosis += 1
-                    if on_prognosis is not None:
-                        on_prognosis(pe)
-                if monitor.severity is not None and len(dec):
-                    last_severity = {k: float(dec[k].iloc[-1]) for k in SEVERITY_COLUMNS if k in dec.columns}
-                if writer is not None:
-                    writer.write(dec)
+                emit(events, dec)
                 if on_result is not None:
                     on_result(chunk, dec, events)
                 if on_chunk is not None:
@@ -831,6 +944,8 @@ def run_monitor(
             stopped = "interrupt"
         if monitor.n_samples == 0:
             raise DataError("no data rows in the stream")
+        if monitor.lag:  # the end of the stream: the rows held for the fixed lag are final now
+            emit(*monitor.flush())
         if writer is not None:
             writer.commit(template)
     except BaseException:

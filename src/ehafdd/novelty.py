@@ -600,6 +600,16 @@ def _toml_value(v: Any) -> str:
     return repr(float(v))
 
 
+def _completed(made_for: dict[str, Any], config: Any) -> dict[str, Any]:
+    """A file's ``[config]`` table with the fields it predates at their default values.
+
+    A configuration field added after a calibration defaults to the behaviour before it,
+    so the calibration holds for configurations that leave it at its default.
+    """
+    base = config_key(type(config)(name="default", strategy=config.strategy))
+    return {**base, **made_for}
+
+
 def config_key(config: Any) -> dict[str, Any]:
     """The fields of a diagnosis configuration that the novelty thresholds depend on.
 
@@ -685,7 +695,7 @@ def load_detector_settings(strategy: str, filtered: bool, path: Any = None, conf
     path_key = "filtered" if filtered else "unfiltered"
     nov = data.get("novelty", {}).get(str(strategy), {}).get(path_key)
     made_for = data.get("config")
-    if config is not None and (not isinstance(made_for, dict) or made_for != config_key(config)):
+    if config is not None and (not isinstance(made_for, dict) or _completed(made_for, config) != config_key(config)):
         nov = None  # thresholds of another bank, measurement path or R
     elif config is None and made_for is not None:
         nov = None  # thresholds of a configuration, not of the diagnose defaults

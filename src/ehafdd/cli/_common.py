@@ -202,12 +202,22 @@ def add_config_options(p: argparse.ArgumentParser, zero_phase: bool = True, leve
                    help=f"window of R by eq. 6-8: S seconds at the start of the log (or of the calibration log; "
                    f"default {PRODUCT.r_window_s:g}), or A:B seconds of its time column (--thesis: "
                    f"{seg[0]:g}:{seg[1]:g}, means removed instead of a line)")  # fmt: skip
+    g.add_argument("--r-settle", type=float, default=None, metavar="S",
+                   help="start-up skip of the data R window: eq. 6-8 on the first steady stretch of the pump-speed "
+                   "command, from S seconds after the log's start and after any step (at most --r-window seconds, "
+                   f"at least half; the plain head when none within the first 10 s); default {PRODUCT.r_settle_s:g} "
+                   "(0 = the first --r-window seconds exactly; an explicit --r-window S sets 0)")  # fmt: skip
     g.add_argument("--hysteresis", type=float, default=None, metavar="H",
                    help="probability margin a new condition needs over the decided one (default "
                    f"{PRODUCT.rule.hysteresis:g})")  # fmt: skip
     g.add_argument("--hold", type=float, default=None, metavar="S",
                    help="a new condition must stay the candidate for S seconds before the decision changes "
                    f"(default {PRODUCT.rule.confirm_s:g}; --thesis: {THESIS.rule.confirm_s:g})")  # fmt: skip
+    g.add_argument("--lag", type=float, default=None, metavar="S",
+                   help="fixed lag of the decisions: a confirmed change is dated back to where its candidate began, "
+                   "by up to S seconds, so each row's decision is final (and written) S seconds after its sample "
+                   f"(default {PRODUCT.rule.lag_s:g}: the confirmation, following --hold, when the configuration's "
+                   f"rule has a lag; --thesis: {THESIS.rule.lag_s:g}; 0 = causal)")  # fmt: skip
     g.add_argument("--min-speed", type=float, default=None, metavar="RAD_S",
                    help="nothing is named (decision and levels undetermined, 0 / -1) while the trailing-mean pump "
                    f"speed is below RAD_S (default {PRODUCT.rule.min_speed_rad_s:g}; --thesis: "
@@ -268,7 +278,13 @@ def config_from_args(args: argparse.Namespace, stream: bool = False) -> tuple[An
         given.append(f"--r-source {rs}")
     if args.r_window is not None:
         ch.update(_r_window(str(args.r_window)))
+        ch["r_settle_s"] = 0.0  # an explicit window is used exactly
         given.append(f"--r-window {args.r_window}")
+    if getattr(args, "r_settle", None) is not None:
+        if not (math.isfinite(args.r_settle) and args.r_settle >= 0):
+            raise EhafddError(f"--r-settle must be a finite number of seconds >= 0, got {args.r_settle}")
+        ch["r_settle_s"] = float(args.r_settle)
+        given.append(f"--r-settle {args.r_settle:g}")
     if args.cutoff is not None:
         if not (math.isfinite(args.cutoff) and args.cutoff > 0):
             raise EhafddError(f"--cutoff must be finite and > 0 Hz, got {args.cutoff}")
@@ -287,8 +303,15 @@ def config_from_args(args: argparse.Namespace, stream: bool = False) -> tuple[An
     if args.hold is not None:
         if not (math.isfinite(args.hold) and args.hold >= 0):
             raise EhafddError(f"--hold must be >= 0 seconds, got {args.hold}")
-        rule = DecisionRule(**{**rule.to_dict(), "confirm_s": float(args.hold)})
+        tied = rule.lag_s > 0 and rule.lag_s == rule.confirm_s  # a lag equal to the confirmation follows it
+        rule = DecisionRule(**{**rule.to_dict(), "confirm_s": float(args.hold),
+                               **({"lag_s": float(args.hold)} if tied else {})})  # fmt: skip
         given.append(f"--hold {args.hold:g}")
+    if getattr(args, "lag", None) is not None:
+        if not (math.isfinite(args.lag) and args.lag >= 0):
+            raise EhafddError(f"--lag must be a finite number of seconds >= 0, got {args.lag}")
+        rule = DecisionRule(**{**rule.to_dict(), "lag_s": float(args.lag)})
+        given.append(f"--lag {args.lag:g}")
     if args.min_speed is not None:
         if not (math.isfinite(args.min_speed) and args.min_speed >= 0):
             raise EhafddError(f"--min-speed must be a finite speed >= 0 rad/s, got {args.min_speed}")
