@@ -74,6 +74,9 @@ def test_monitor_with_checks_equals_batch_for_any_chunking(faulty_run, drop):
             _, table = mon.process(ch)
             frames.append(table)
             events += mon.check_events
+        _, table = mon.flush()  # the rows held for the fixed lag of the decisions
+        frames.append(table)
+        events += mon.check_events
         got = pd.concat(frames, ignore_index=True)
         pd.testing.assert_frame_equal(got, want, check_exact=True)
         starts = [e.t for e in events if e.kind == "unknown" and e.state == "start"]

@@ -627,10 +627,11 @@ def config_key(config: Any) -> dict[str, Any]:
     dict
         The ``[config]`` table of a settings file.
     """
-    # every field but the name and what acts after the probabilities: a field added to the
-    # configuration later enters the key, so thresholds calibrated before it no longer match
+    # every field but the name and what acts after the probabilities (the rule, its latency, the
+    # levels): a field added to the configuration later enters the key; left at its default it
+    # matches files calibrated before it (_completed), set otherwise it does not
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in config.to_dict().items()
-            if k not in ("name", "rule", "levels") and v is not None}  # fmt: skip
+            if k not in ("name", "rule", "levels", "decision_latency_s") and v is not None}  # fmt: skip
 
 
 def load_detector_settings(strategy: str, filtered: bool, path: Any = None, config: Any = None) -> DetectorSettings:
