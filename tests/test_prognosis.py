@@ -317,6 +317,10 @@ def test_power_model_learns_the_exponent_and_predicts_the_crossing():
     )
     k_thr = law.area(50.0)[0]
     t0, T = 20.0, 60.0
+    # the coordinate itself: z^(1/3) is the straight line (t - t0) / T (to the solver's precision)
+    for t in (30.0, 50.0, 80.0):
+        y = _pct_through_orifice(law, k_thr * ((t - t0) / T) ** 3)
+        assert s.to_tracked(y, 0.0)[0] ** (1.0 / 3.0) == pytest.approx((t - t0) / T, rel=1e-9)
     tr = DegradationTracker(s)
     rng = np.random.default_rng(1)
     t_now = t0 + 0.6 * T
