@@ -403,6 +403,13 @@ class GrowthRun:
         a0.set_ylabel("leakage [%]" if self.case.fault == "leakage" else "friction at 20 mm/s [N]")
         a0.set_title(self.case.name)
         a0.legend(loc="upper left", fontsize=8)
+        # show the growth, not the minutes of normal running before it
+        thr = self.track.settings.threshold
+        lo = float(np.nanmin(self.truth)) if np.isfinite(self.truth).any() else 0.0
+        grown = np.flatnonzero(self.truth > lo + 0.01 * (thr - lo))
+        if grown.size and t.size:
+            start, end = float(t[grown[0]]), float(t[-1])
+            a0.set_xlim(max(float(t[0]), start - 0.25 * (end - start)), end)
         a0.grid(alpha=0.3)
         self.track.plot(ax=a1, true_eol_s=self.true_eol_s)
         if path is not None:

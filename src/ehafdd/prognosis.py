@@ -733,7 +733,7 @@ class PrognosisTrack:
         else:
             fig = ax.figure
         t = self.time_s
-        m = self.detected & np.isfinite(self.remaining_s)
+        m = self.detected & np.isfinite(self.remaining_s) & (self.remaining_s > 0)  # not once reached
         ax.plot(t[m] / 60, (t[m] + self.remaining_s[m]) / 60, color="C0", label="predicted crossing")
         hi = np.where(np.isfinite(self.remaining_hi_s), self.remaining_hi_s, np.nan)
         ax.fill_between(
