@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -826,8 +826,9 @@ class IMMRunner:
             raise ParameterError(f"z must have shape ({T}, {m}) for {self.spec.strategy}, got {zz.shape}")
         if not np.all(np.isfinite(om)):
             raise ParameterError("inputs must be finite")
-        nan = np.isnan(zz)
-        if np.any(np.isinf(zz)) or (self.missing == "error" and nan.any()):
+        # one pass when every measurement is finite (the usual case); the masks only otherwise
+        nan = None if np.isfinite(zz).all() else np.isnan(zz)
+        if nan is not None and (np.any(np.isinf(zz)) or (self.missing == "error" and nan.any())):
             raise ParameterError(
                 "measurements must be finite"
                 + ("" if self.missing == "predict" else " (use missing='predict' to mask NaN channels)")
@@ -847,7 +848,7 @@ class IMMRunner:
         else:
             self._run_reference(om, zz, mu_out, x_out, nis_out, P_out, lost)
         self.n_samples += T
-        if nan.any():
+        if nan is not None and nan.any():
             self.n_missing += nan.sum(axis=0)
             self.n_predict_only += int(nan.all(axis=1).sum())
         self._warn(before)
@@ -1478,13 +1479,20 @@ class DiagnosisResult:
         cols = np.array([idx[int(c)] for c in self.condition[ok]])  # type: ignore[index]
         return float(mu[np.flatnonzero(ok), cols].mean())
 
-    def to_pandas(self) -> pd.DataFrame:
+    def to_pandas(self, extra: Mapping[str, ArrayLike] | None = None) -> pd.DataFrame:
         """The diagnosis table of :data:`ehafdd.schema.DIAGNOSIS_COLUMNS` (names, order and dtypes).
 
         Columns t, mu_<i>, mu_smooth_<i> (i = condition number), est_<state>, with the
         consistency outputs ``var_<state>`` (diagonal of the combined covariance) and
         ``nis_<i>`` (NIS of mode i's filter), then decision, likelihood_lost, with
         labels condition, and with level decisions leakage_level and friction_level.
+
+        Parameters
+        ----------
+        extra : mapping of str to array_like, optional
+            Further columns (one value per sample) appended after those, in their order
+            (the monitor's severity columns): the table is built once, which costs far
+            less than inserting columns into it afterwards.
         """
         data: dict[str, Any] = {"t": self.t}
         for c, col in zip(self.mode_numbers, self.mode_probabilities.T, strict=True):
@@ -1506,6 +1514,11 @@ class DiagnosisResult:
         if self.leakage_level is not None and self.friction_level is not None:
             data["leakage_level"] = self.leakage_level
             data["friction_level"] = self.friction_level
+        if extra:
+            clash = sorted(set(extra) & set(data))
+            if clash:
+                raise ParameterError(f"extra columns {', '.join(clash)} clash with the diagnosis columns")
+            data.update(extra)
         return pd.DataFrame(data)
 
     def true_mode_nis(self) -> NDArray[np.float64]:

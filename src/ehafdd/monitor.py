@@ -229,6 +229,7 @@ class ConditionMonitor:
         n = len(chunk)
         if n == 0:
             raise DataError("empty chunk")
+        x = dp = None
         if self.missing == "error" and all(c in chunk.columns for c in ("position_m", "delta_p_pa")):
             x = chunk["position_m"].to_numpy(dtype=float)
             dp = chunk["delta_p_pa"].to_numpy(dtype=float)
@@ -259,17 +260,18 @@ class ConditionMonitor:
         first = (-self.n_samples) % self.decimate
         self.n_samples += n
         keep = slice(first, None, self.decimate) if self.decimate > 1 else slice(None)
-        table = res.rows(keep).to_pandas()
+        extra = None
         if self.severity is not None:
             sev, self.prognosis_events = self.severity.update(
-                chunk["t"].to_numpy(dtype=float),
+                res.t,  # the chunk's validated time column
                 chunk["omega_cmd"].to_numpy(dtype=float),
-                chunk["position_m"].to_numpy(dtype=float),
-                chunk["delta_p_pa"].to_numpy(dtype=float),
+                chunk["position_m"].to_numpy(dtype=float) if x is None else x,
+                chunk["delta_p_pa"].to_numpy(dtype=float) if dp is None else dp,
                 decision=dec,
             )
-            for name, values in sev.columns.items():
-                table[name] = values[keep]
+            extra = {name: values[keep] for name, values in sev.columns.items()}
+        # one construction of the table: inserting the severity columns afterwards cost more than the rest
+        table = res.rows(keep).to_pandas(extra)
         return events, table
 
 
