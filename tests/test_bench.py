@@ -62,6 +62,15 @@ def test_run_benchmark_schema_and_positive_numbers():
         assert v["pipeline_severity_over_kernel"] == pytest.approx(
             v["pipeline_severity_us_per_step"] / v["fast_us_per_step"]
         )
+        # the rule's ratios are to the product kernel row (the bank the pipeline runs)
+        for k in ("product_kernel_us_per_step", "product_kernel_cpu_us_per_step", "pipeline_over_product_kernel"):
+            assert v[k] > 0 and math.isfinite(v[k])
+        assert v["pipeline_over_product_kernel"] == pytest.approx(
+            v["pipeline_us_per_step"] / v["product_kernel_us_per_step"]
+        )
+        assert v["pipeline_severity_over_product_kernel_cpu"] == pytest.approx(
+            v["pipeline_severity_cpu_us_per_step"] / v["product_kernel_cpu_us_per_step"]
+        )
     assert d["filterpy_us_per_step"] > 0
     assert d["speedup_vs_filterpy"] == pytest.approx(
         d["filterpy_us_per_step"] / d["strategies"]["imm-ekf"]["fast_us_per_step"]
@@ -69,7 +78,7 @@ def test_run_benchmark_schema_and_positive_numbers():
     assert d["filterpy_exact_max_abs_diff"] < 1e-6
     json.dumps(d)  # JSON-serialisable as it is
     table = res.table()
-    assert "imm-svsf-vbl" in table and "filterpy" in table and "pipe+sev" in table
+    assert "imm-svsf-vbl" in table and "filterpy" in table and "pipe+sev" in table and "prod.kern" in table
     df = res.to_pandas()
     assert list(df["strategy"]) == list(strategy_names())
 
@@ -223,3 +232,22 @@ def test_cold_compile_time():
 
     t = cold_compile_time(("imm-ekf",))
     assert t["imm-ekf"] > 0
+
+
+@pytest.mark.filterwarnings("ignore:R by eq. 6-8")  # a 0.3 s run: every condition in the R window
+@pytest.mark.parametrize("strategy", ["imm-ekf", "imm-svsf-vbl"])
+def test_product_kernel_is_the_bank_the_pipeline_runs(strategy):
+    # the product kernel row times the bank of the pipeline row: on its inputs the kernel gives the
+    # mode probabilities of the product diagnosis of the same run (to the bit), and it is the
+    # configuration's bank kind, not the interacting kernel row's
+    from ehafdd.bench import bench_run, product_kernel_inputs
+    from ehafdd.defaults import PRODUCT
+    from ehafdd.imm import diagnose_with
+
+    run = bench_run(0.3)
+    spec, interacting, om, z = product_kernel_inputs(strategy, run)
+    cfg = PRODUCT.replace(strategy=strategy)
+    assert interacting == cfg.interacting and spec.filtered == cfg.filtered
+    mu = IMMRunner(spec, interacting=interacting).process_measurements(om, z)[0]
+    ref = diagnose_with(run, cfg).mode_probabilities
+    np.testing.assert_array_equal(mu, ref)

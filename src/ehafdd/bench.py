@@ -35,15 +35,22 @@ Definitions
   row kept), i.e. chunk validation, filtered causal measurements, the product's bank,
   smoothing, the decision rule with its confirmation, the level decisions,
   lost-likelihood location, change events and the decimated diagnosis table, with
-  every feature that is on by default.  The kernel row is the interacting bank on
-  unfiltered measurements (the thesis's IMM), so the ratio also holds the difference
-  between the two banks.
-  ``pipeline_over_kernel`` = pipeline / kernel time; the rule: **a feature may be on by
-  default only while this ratio stays within** :data:`PIPELINE_BUDGET` **(1.2, i.e. 20 %)**.
+  every feature that is on by default.
+* ``fast_us_per_step`` (the *kernel row*) is the interacting bank on unfiltered
+  measurements (the thesis's IMM; the speed floors refer to it);
+  ``product_kernel_us_per_step`` (the *product kernel row*) is the kernel of the bank the
+  pipeline runs (:func:`product_kernel_inputs`: the product's bank kind, parameters, R and
+  causal measurements, built beforehand), so that the pipeline's ratio to it holds only
+  the glue around the kernel (validation, measurements, smoothing, decisions, the table).
+  ``pipeline_over_product_kernel`` = pipeline / product-kernel time; the rule: **a feature
+  may be on by default only while this ratio stays within** :data:`PIPELINE_BUDGET`
+  **(1.2, i.e. 20 %)**.  ``pipeline_over_kernel`` is the ratio to the interacting kernel
+  row (it also holds the difference between the two banks).
 * ``severity_us_per_step`` (the *severity row*): the streaming severity estimator and
   prognosis (:class:`ehafdd.degradation.SeverityMonitor`) alone on the same data, in the
   same rounds; ``pipeline_severity_us_per_step``: the pipeline with ``--severity``, and
-  ``pipeline_severity_over_kernel`` its ratio to the kernel, to which the same rule applies.
+  ``pipeline_severity_over_product_kernel`` its ratio to the product kernel, to which the
+  same rule applies (``pipeline_severity_over_kernel``: to the interacting kernel row).
 
 The data are the built-in scenario ``test1`` (Table 6-5: +-106.81 rad/s steps,
 conditions 1..9) on the rig simulator, with the nine segments shortened to
@@ -88,6 +95,7 @@ __all__ = [
     "time_pipeline",
     "time_severity",
     "time_pipeline_severity",
+    "product_kernel_inputs",
     "bench_run",
     "FilterpyIMM",
     "time_filterpy",
@@ -279,6 +287,53 @@ def time_pipeline(
         return np.concatenate([f["decision"].to_numpy(dtype=float) for f in frames])
 
     return _timed(go)
+
+
+def product_kernel_inputs(
+    strategy: str, run: pd.DataFrame, params: Any = None
+) -> tuple[Any, bool, NDArray[np.float64], NDArray[np.float64]]:
+    """The bank of the product pipeline and its measurements of ``run``: what the product kernel row times.
+
+    :data:`ehafdd.defaults.PRODUCT` with ``strategy``, set up as :func:`time_pipeline` sets
+    it up (:func:`ehafdd.monitor.prepare_monitor`: the bank's parameters, R by eq. (6-8) on
+    the first second of the run, the bank kind), and the causal measurements of the whole
+    run that the pipeline builds chunk by chunk, built here at once beforehand.  The kernel
+    on them gives the pipeline's mode probabilities (to the bit: neither the measurements
+    nor the kernel depend on the chunking).
+
+    Parameters
+    ----------
+    strategy : str
+    run : pandas.DataFrame
+        Run table (``t, omega_cmd, position_m, delta_p_pa``).
+    params : EHAParams, optional
+        The bank's parameters (default: the product configuration's).
+
+    Returns
+    -------
+    spec : ehafdd.imm.BankSpec
+    interacting : bool
+        The product's bank kind (False: independent filters).
+    omega : ndarray, shape (T,)
+    z : ndarray, shape (T, m)
+
+    References
+    ----------
+    Thesis eq. (6-8) (R of the product configuration).
+    """
+    from .defaults import PRODUCT
+    from .measurements import CausalMeasurements, check_run
+    from .monitor import prepare_monitor
+
+    mon, _, _ = prepare_monitor(PRODUCT.replace(strategy=strategy), iter([run]), params=params)
+    r = mon.runner
+    sp = r.spec
+    dt = float(sp.params.actuator.sample_time)
+    t, om, x, dp = check_run(run, dt, "error", sp.params)
+    meas = CausalMeasurements(dt, sp.filtered, r.cutoff_hz, channels=r.strategy.measurement.channels).process(
+        om, x, dp, t=t
+    )
+    return sp, r.interacting, np.ascontiguousarray(meas.omega), np.ascontiguousarray(meas.z(sp.kind))
 
 
 def time_severity(run: pd.DataFrame, params: Any = None, chunk_rows: int = PIPELINE_CHUNK) -> Timing:
@@ -484,8 +539,8 @@ class StrategyTiming:
         The default pipeline end to end (module docstring) [us per sample].
     pipeline_realtime_factor : float
     pipeline_over_kernel : float
-        ``pipeline_us_per_step / fast_us_per_step``; a default feature must keep it
-        <= :data:`PIPELINE_BUDGET`.
+        ``pipeline_us_per_step / fast_us_per_step`` (to the interacting kernel row, so it
+        also holds the difference between the banks).
     pipeline_cpu_us_per_step : float
     pipeline_over_kernel_cpu : float
         The same ratio in CPU time of this process (less sensitive to other load on the machine).
@@ -495,8 +550,17 @@ class StrategyTiming:
     pipeline_severity_us_per_step, pipeline_severity_cpu_us_per_step : float
         The pipeline with severity on (:func:`time_pipeline_severity`) [us per sample].
     pipeline_severity_over_kernel, pipeline_severity_over_kernel_cpu : float
-        Pipeline-with-severity / kernel time (wall, CPU): severity may be on by default only
-        while this stays <= :data:`PIPELINE_BUDGET`.
+        Pipeline-with-severity / kernel time (wall, CPU), to the interacting kernel row.
+    product_kernel_us_per_step, product_kernel_cpu_us_per_step : float
+        The product kernel row: the kernel of the bank the pipeline runs, on its measurements
+        (:func:`product_kernel_inputs`) [us per sample, wall and CPU].
+    product_kernel_realtime_factor : float
+    pipeline_over_product_kernel, pipeline_over_product_kernel_cpu : float
+        Pipeline / product-kernel time (wall, CPU): the glue around the kernel.  A default
+        feature must keep it <= :data:`PIPELINE_BUDGET`.
+    pipeline_severity_over_product_kernel, pipeline_severity_over_product_kernel_cpu : float
+        Pipeline-with-severity / product-kernel time (wall, CPU): severity may be on by default
+        only while this stays <= :data:`PIPELINE_BUDGET`.
     """
 
     strategy: str
@@ -522,6 +586,13 @@ class StrategyTiming:
     pipeline_severity_cpu_us_per_step: float = float("nan")
     pipeline_severity_over_kernel: float = float("nan")
     pipeline_severity_over_kernel_cpu: float = float("nan")
+    product_kernel_us_per_step: float = float("nan")
+    product_kernel_cpu_us_per_step: float = float("nan")
+    product_kernel_realtime_factor: float = float("nan")
+    pipeline_over_product_kernel: float = float("nan")
+    pipeline_over_product_kernel_cpu: float = float("nan")
+    pipeline_severity_over_product_kernel: float = float("nan")
+    pipeline_severity_over_product_kernel_cpu: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -610,35 +681,36 @@ class BenchResult:
         lines += [
             "",
             f"{'strategy':<14}{'row':<10}{'[us/step]':>10}{'RTF [x]':>10}{'CPU [us]':>10}{'/kernel':>9}"
-            f"{'CPU/kernel':>11}",
+            f"{'/prod.k':>9}{'CPU/prod.k':>11}",
         ]
+
+        def row(label: str, name: str, us: float, cpu: float, v: StrategyTiming, rule: bool) -> str:
+            over = us / v.product_kernel_us_per_step
+            flag = "  OVER BUDGET" if rule and over > PIPELINE_BUDGET else ""
+            return (f"{name:<14}{label:<10}{us:>10.2f}{self.sample_time_s / (us * 1e-6):>10.1f}{cpu:>10.2f}"
+                    f"{us / v.fast_us_per_step:>9.2f}{over:>9.2f}{cpu / v.product_kernel_cpu_us_per_step:>11.2f}{flag}")  # fmt: skip
+
         for name, v in self.strategies.items():
-            lines.append(f"{name:<14}{'kernel':<10}{v.fast_us_per_step:>10.2f}{v.realtime_factor:>10.1f}"
-                         f"{v.fast_cpu_us_per_step:>10.2f}{1.0:>9.2f}{1.0:>11.2f}")  # fmt: skip
-            flag = "" if not v.pipeline_over_kernel > PIPELINE_BUDGET else "  OVER BUDGET"
-            lines.append(f"{'':<14}{'pipeline':<10}{v.pipeline_us_per_step:>10.2f}{v.pipeline_realtime_factor:>10.1f}"
-                         f"{v.pipeline_cpu_us_per_step:>10.2f}{v.pipeline_over_kernel:>9.2f}"
-                         f"{v.pipeline_over_kernel_cpu:>11.2f}{flag}")  # fmt: skip
+            lines.append(row("kernel", name, v.fast_us_per_step, v.fast_cpu_us_per_step, v, False))
+            lines.append(row("prod.kern", "", v.product_kernel_us_per_step, v.product_kernel_cpu_us_per_step, v,
+                             False))  # fmt: skip
+            lines.append(row("pipeline", "", v.pipeline_us_per_step, v.pipeline_cpu_us_per_step, v, True))
             if np.isfinite(v.severity_us_per_step):
-                sev_rtf = self.sample_time_s / (v.severity_us_per_step * 1e-6)
-                lines.append(f"{'':<14}{'severity':<10}{v.severity_us_per_step:>10.2f}{sev_rtf:>10.1f}"
-                             f"{v.severity_cpu_us_per_step:>10.2f}"
-                             f"{v.severity_us_per_step / v.fast_us_per_step:>9.2f}"
-                             f"{v.severity_cpu_us_per_step / v.fast_cpu_us_per_step:>11.2f}")  # fmt: skip
-                flag = "" if not v.pipeline_severity_over_kernel > PIPELINE_BUDGET else "  OVER BUDGET"
-                ps_rtf = self.sample_time_s / (v.pipeline_severity_us_per_step * 1e-6)
-                lines.append(f"{'':<14}{'pipe+sev':<10}{v.pipeline_severity_us_per_step:>10.2f}{ps_rtf:>10.1f}"
-                             f"{v.pipeline_severity_cpu_us_per_step:>10.2f}{v.pipeline_severity_over_kernel:>9.2f}"
-                             f"{v.pipeline_severity_over_kernel_cpu:>11.2f}{flag}")  # fmt: skip
-        lines.append(
+                lines.append(row("severity", "", v.severity_us_per_step, v.severity_cpu_us_per_step, v, False))
+                lines.append(row("pipe+sev", "", v.pipeline_severity_us_per_step, v.pipeline_severity_cpu_us_per_step,
+                                 v, True))  # fmt: skip
+        lines += [
+            "kernel = the interacting bank on unfiltered measurements (the thesis IMM; the speed floors); "
+            "prod.kern = the kernel of the bank the pipeline runs (the product's bank kind, parameters, R and causal "
+            "measurements, built beforehand)",
             f"pipeline = the default diagnosis end to end (monitor defaults: chunks of {PIPELINE_CHUNK}, every "
             f"{PIPELINE_DECIMATE}th row kept; no file I/O); a feature may be on by default only while "
-            f"pipeline/kernel <= {PIPELINE_BUDGET:g}"
-        )
+            f"pipeline/prod.kern <= {PIPELINE_BUDGET:g}",
+        ]
         if any(np.isfinite(v.severity_us_per_step) for v in self.strategies.values()):
             lines.append(
                 "severity = the streaming severity estimator and prognosis alone; pipe+sev = the pipeline with "
-                "--severity (severity may be on by default only while pipe+sev/kernel <= "
+                "--severity (severity may be on by default only while pipe+sev/prod.kern <= "
                 f"{PIPELINE_BUDGET:g})"
             )
         lines.append("")
@@ -748,10 +820,14 @@ def run_benchmark(
 
     # first calls: numba compiles or loads its cache; then steady rounds, every implementation once per
     # round, so that a change in the machine's load affects all of them alike (ratios stay meaningful)
+    # the product kernel rows: the bank each pipeline runs, on its causal measurements (set-up, not timed)
+    say("setting up the product banks and their measurements")
+    prod = {st: product_kernel_inputs(st, run, params) for st in specs}
     say(f"first calls of {len(fast_names)} fast paths (numba compiles or loads its cache)")
     for st in fast_names:
         first[st] = time_fast(specs.get(st, specs_fp), om, zs[st])
         if st in specs:
+            time_fast(prod[st][0], prod[st][2], prod[st][3], interacting=prod[st][1])
             time_pipeline(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], params)  # compile / load the caches
             if severity:
                 time_pipeline_severity(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], params)
@@ -762,6 +838,7 @@ def run_benchmark(
         for st in fast_names:
             keep("fast:" + st, time_fast(specs.get(st, specs_fp), om, zs[st]), T)
             if st in specs:
+                keep("prod:" + st, time_fast(prod[st][0], prod[st][2], prod[st][3], interacting=prod[st][1]), T)
                 keep("pipe:" + st, time_pipeline(st, run, params), T)
                 if severity:
                     keep("pipesev:" + st, time_pipeline_severity(st, run, params), T)
@@ -794,6 +871,11 @@ def run_benchmark(
             pipeline_over_kernel=best["pipe:" + st][0] / best["fast:" + st][0],
             pipeline_cpu_us_per_step=best["pipe:" + st][1] * 1e6,
             pipeline_over_kernel_cpu=best["pipe:" + st][1] / best["fast:" + st][1],
+            product_kernel_us_per_step=best["prod:" + st][0] * 1e6,
+            product_kernel_cpu_us_per_step=best["prod:" + st][1] * 1e6,
+            product_kernel_realtime_factor=dt / best["prod:" + st][0],
+            pipeline_over_product_kernel=best["pipe:" + st][0] / best["prod:" + st][0],
+            pipeline_over_product_kernel_cpu=best["pipe:" + st][1] / best["prod:" + st][1],
         )
         if severity:
             ps = best["pipesev:" + st]
@@ -805,6 +887,8 @@ def run_benchmark(
                 pipeline_severity_cpu_us_per_step=ps[1] * 1e6,
                 pipeline_severity_over_kernel=ps[0] / best["fast:" + st][0],
                 pipeline_severity_over_kernel_cpu=ps[1] / best["fast:" + st][1],
+                pipeline_severity_over_product_kernel=ps[0] / best["prod:" + st][0],
+                pipeline_severity_over_product_kernel_cpu=ps[1] / best["prod:" + st][1],
             )
     fp_us = fp_cpu = fp_speed = fp_diff = fp_exact = None
     if use_fp:

@@ -397,7 +397,7 @@ BENCH_JSON_KEYS: tuple[JsonKey, ...] = (
     JsonKey(
         "strategies.<name>.pipeline_over_kernel",
         "number",
-        "pipeline / kernel time; a feature may be on by default only while this stays <= 1.2",
+        "pipeline / kernel time (the interacting kernel row, so it also holds the difference between the banks)",
         since=_B2,
     ),
     JsonKey(
@@ -415,7 +415,7 @@ BENCH_JSON_KEYS: tuple[JsonKey, ...] = (
     JsonKey(
         "strategies.<name>.pipeline_severity_over_kernel",
         "number",
-        "the pipeline with --severity / kernel time; severity may be on by default only while this stays <= 1.2",
+        "the pipeline with --severity / kernel time (the interacting kernel row)",
         since=_B2,
     ),
     JsonKey(
@@ -424,7 +424,39 @@ BENCH_JSON_KEYS: tuple[JsonKey, ...] = (
         "the same ratio in CPU time of the process",
         since=_B2,
     ),
-    JsonKey("pipeline_budget", "number", "the 1.2 limit of pipeline_over_kernel", since=_B2),
+    JsonKey(
+        "strategies.<name>.product_kernel_us_per_step",
+        "number",
+        "product kernel row: the kernel of the bank the pipeline runs, on its measurements [us/sample]",
+        since=_B2,
+    ),
+    JsonKey(
+        "strategies.<name>.pipeline_over_product_kernel",
+        "number",
+        "pipeline / product kernel time (the glue around the kernel); a feature may be on by default only while "
+        "this stays <= 1.2",
+        since=_B2,
+    ),
+    JsonKey(
+        "strategies.<name>.pipeline_over_product_kernel_cpu",
+        "number",
+        "the same ratio in CPU time of the process",
+        since=_B2,
+    ),
+    JsonKey(
+        "strategies.<name>.pipeline_severity_over_product_kernel",
+        "number",
+        "the pipeline with --severity / product kernel time; severity may be on by default only while this stays "
+        "<= 1.2",
+        since=_B2,
+    ),
+    JsonKey(
+        "strategies.<name>.pipeline_severity_over_product_kernel_cpu",
+        "number",
+        "the same ratio in CPU time of the process",
+        since=_B2,
+    ),
+    JsonKey("pipeline_budget", "number", "the 1.2 limit of pipeline_over_product_kernel", since=_B2),
     JsonKey("filterpy_us_per_step", "number or null", "IMM of nine filterpy EKFs [us/sample]"),
     JsonKey("speedup_vs_filterpy", "number or null", "filterpy / fast IMM-EKF time"),
     JsonKey("seconds", "number", "simulated seconds timed"),

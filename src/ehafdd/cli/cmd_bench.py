@@ -19,16 +19,22 @@ EXAMPLES = """\
 
 def register(sub: Any) -> None:
     """Add the sub-command to ``sub``."""
+    from ..strategies import strategy_names
+
     p = add_command(
         sub,
         "bench",
         "time the IMM strategies (NumPy reference, numba fast path, filterpy IMM) on 10 kHz data",
         EXAMPLES,
-        description="Microseconds per 10 kHz sample and real-time factor (simulated / wall seconds) of each "
-        "strategy's nine-mode bank for the NumPy reference (on a short slice, scaled per step) and the numba "
-        "fast path, and of an IMM of nine filterpy EKFs on the same filter model, Q, R, Pi and mu0 (when filterpy "
-        "is installed), all on the same simulated test1 data in this one thread; printed with their ratios. "
-        "Numba compile time (first call vs steady; kernels are cached on disk) is reported separately.",
+        description="Microseconds per 10 kHz sample and real-time factor (simulated / wall seconds) of every "
+        "registered strategy's nine-mode bank for the NumPy reference (on a short slice, scaled per step) and the "
+        "numba fast path (the kernel row: the interacting bank, which the speed floors refer to), and of an IMM of "
+        "nine filterpy EKFs on the same filter model, Q, R, Pi and mu0 (when filterpy is installed); then the "
+        "product kernel row (the kernel of the bank the default diagnosis runs, on its measurements), the default "
+        "diagnosis end to end (the pipeline row) and the pipeline with severity, whose ratios to the product kernel "
+        "row decide what may be on by default (within 20 %). All on the same simulated test1 data in this one "
+        "thread, interleaved round by round; printed with their ratios. Numba compile time (first call vs steady; "
+        "kernels are cached on disk) is reported separately.",
     )
     p.add_argument("--seconds", type=float, default=2.0, metavar="S",
                    help="simulated seconds of 10 kHz data for the fast path (default 2)")  # fmt: skip
@@ -38,7 +44,7 @@ def register(sub: Any) -> None:
     p.add_argument("--filterpy-steps", type=int, default=1000, metavar="N",
                    help="samples timed for the filterpy IMM (default 1000)")  # fmt: skip
     p.add_argument("--strategies", nargs="+", default=None, metavar="NAME",
-                   help="subset of imm-ekf imm-svsf-fbl imm-svsf-vbl (default all)")  # fmt: skip
+                   help=f"subset of {' '.join(strategy_names())} (default all)")  # fmt: skip
     p.add_argument("--no-filterpy", action="store_true", help="skip the filterpy baseline")
     p.add_argument("--cold-compile", action="store_true",
                    help="also measure numba compile time with an empty cache in a fresh interpreter")  # fmt: skip
