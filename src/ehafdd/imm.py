@@ -1158,6 +1158,29 @@ def _labels(run: pd.DataFrame, mode_numbers: Sequence[int]) -> NDArray[np.int64]
 # --------------------------------------------------------------------------- results
 
 
+#: Column indexes of the diagnosis tables built so far, by column names (a handful of layouts).
+_COLUMNS: dict[tuple[str, ...], pd.Index] = {}
+
+
+def _frame(data: dict[str, Any], n: int) -> pd.DataFrame:
+    """``pd.DataFrame(data)`` for 1-D columns of length ``n``, built with less per-call overhead.
+
+    The monitor builds one small table per chunk, where the constructor's per-column checks
+    and the column index cost more than the data: the column index is built once per layout
+    and the columns go to pandas' array constructor (same frame: values, dtypes, names, index).
+    """
+    names = tuple(data)
+    cols = _COLUMNS.get(names)
+    if cols is None:
+        if len(_COLUMNS) >= 64:
+            _COLUMNS.clear()
+        cols = _COLUMNS[names] = pd.Index(list(names))
+    make = getattr(pd.DataFrame, "_from_arrays", None)
+    if make is None:  # pragma: no cover - a pandas without the array constructor
+        return pd.DataFrame(data)
+    return make([np.asarray(v) for v in data.values()], columns=cols, index=pd.RangeIndex(n))  # type: ignore[no-any-return]
+
+
 def _array_equal(a: Any, b: Any) -> bool:
     if a is None or b is None:
         return a is b
@@ -1519,7 +1542,7 @@ class DiagnosisResult:
             if clash:
                 raise ParameterError(f"extra columns {', '.join(clash)} clash with the diagnosis columns")
             data.update(extra)
-        return pd.DataFrame(data)
+        return _frame(data, self.n_samples)
 
     def true_mode_nis(self) -> NDArray[np.float64]:
         """NIS of the filter of the true condition per sample (NaN where not scored; needs consistency and labels)."""
