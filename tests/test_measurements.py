@@ -219,3 +219,67 @@ def test_check_run_uses_the_stroke_of_the_given_actuator():
     short = dataclasses.replace(default_params(), rig={"stroke": 1.0})  # +-0.505 m
     with pytest.raises(DataError, match="stroke"):
         check_run(run, 1e-4, params=short)
+
+
+def _check_outcome(fn, run, sample_time, missing, params=None):
+    try:
+        return "ok", fn(run, sample_time, missing, params)
+    except DataError as exc:
+        return "error", str(exc)
+
+
+_hyp = pytest.importorskip("hypothesis")
+
+
+@_hyp.settings(max_examples=150, deadline=None)
+@_hyp.given(
+    n=_hyp.strategies.integers(2, 40),
+    jitter=_hyp.strategies.sampled_from([0.0, 1e-9, 0.05, 0.12, 0.13, 0.2, 0.26, 0.6, -1.2]),
+    rate=_hyp.strategies.sampled_from([1.0, 1.004, 0.996, 1.006, 1.02, 0.98]),
+    bad_col=_hyp.strategies.sampled_from(["", "t", "omega_cmd", "position_m", "delta_p_pa"]),
+    bad_val=_hyp.strategies.sampled_from([np.nan, np.inf, -np.inf, 1e3, 2.0, 1e9]),
+    bad_row=_hyp.strategies.integers(0, 39),
+    all_nan=_hyp.strategies.booleans(),
+    missing=_hyp.strategies.sampled_from(["error", "predict"]),
+    sample_time=_hyp.strategies.sampled_from([1e-4, None]),
+)
+def test_check_run_fast_path_agrees_with_the_numpy_checks(
+    n, jitter, rate, bad_col, bad_val, bad_row, all_nan, missing, sample_time
+):
+    """check_run's one-pass acceptance never changes an outcome: the same arrays, or the same error."""
+    from ehafdd import measurements as M
+
+    rng = np.random.default_rng(n)
+    dt = 1e-4 * rate
+    steps = np.full(n - 1, dt)
+    if n > 2:
+        steps[(n - 1) // 2] *= 1.0 + jitter  # one irregular step (the median stays dt)
+    t = np.concatenate([[0.5], 0.5 + np.cumsum(steps)])
+    run = pd.DataFrame({"t": t, "omega_cmd": rng.uniform(-100, 100, n), "position_m": rng.uniform(-0.1, 0.1, n),
+                        "delta_p_pa": rng.uniform(-1e6, 1e6, n)})  # fmt: skip
+    if bad_col:
+        run.loc[bad_row % n, bad_col] = bad_val
+        if all_nan and bad_col in ("position_m", "delta_p_pa"):
+            run[bad_col] = np.nan
+    fast = _check_outcome(M.check_run, run, sample_time, missing)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(M, "_accept_run", lambda *a: None)
+        ref = _check_outcome(M.check_run, run, sample_time, missing)
+    assert fast[0] == ref[0]
+    if fast[0] == "error":
+        assert fast[1] == ref[1]
+    else:
+        for a, b in zip(fast[1], ref[1], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_check_run_fast_path_accepts_a_regular_run(rng):
+    """The one-pass acceptance takes a regular run (so the agreement test above exercises it)."""
+    from ehafdd.measurements import _accept_run
+
+    run = _sine_run(rng, n=500)
+    got = _accept_run(run, 1e-4, "error", None)
+    assert got is not None and len(got) == 4
+    run.loc[7, "position_m"] = np.nan
+    assert _accept_run(run, 1e-4, "error", None) is None
+    assert _accept_run(run, 1e-4, "predict", None) is not None

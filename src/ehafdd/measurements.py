@@ -67,7 +67,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal as _sig
 
-from .channels import JITTER_TOL, RATE_TOL, check_channels
+from .channels import JITTER_TOL, RATE_TOL, ChannelLimits, check_channels
 from .errors import DataError, ParameterError, SignalError
 from .reference import POSITION_NOISE_VAR_M2
 from .signals import butter_lowpass, butter_sos, differentiate, measurement_noise_cov
@@ -264,6 +264,9 @@ def check_run(
         Missing column, non-finite value (naming the first bad row), non-increasing or
         irregular time, or a sample period different from ``sample_time``.
     """
+    fast = _accept_run(run, sample_time, missing, params)
+    if fast is not None:
+        return fast
     if missing not in ("error", "predict"):
         raise DataError(f"missing must be 'error' or 'predict', got {missing!r}")
     mask_nan = missing == "predict"
@@ -303,6 +306,110 @@ def check_run(
             f"column 't': sample period {step:.6g} s differs from the model sample time {sample_time:.6g} s{hint}"
         )
     return tuple(out)
+
+
+def _accept_run_py(
+    t: NDArray, om: NDArray, x: NDArray, dp: NDArray, bounds: NDArray, mask_nan: bool, sample_time: float
+) -> bool:  # pragma: no cover - compiled by numba (the NumPy checks of check_run are the reference)
+    """One pass over a chunk: True only where every check of :func:`check_run` passes.
+
+    Conservative: finite time and speed; finite position and dP (or NaN with
+    ``mask_nan``, at least one finite sample each, never inf); every ``|value|`` within
+    ``bounds`` (speed, position, dP); the sample steps within half the jitter tolerance of
+    their smallest and, with ``sample_time > 0``, within half the rate tolerance of it.  The
+    median step lies between the smallest and the largest, so the median-based checks pass
+    too (with a factor of two to spare for rounding).
+    """
+    n = t.shape[0]
+    if n < 3:
+        return False
+    nx = 0
+    nd = 0
+    lo = np.inf
+    hi = -np.inf
+    for i in range(n):
+        ti = t[i]
+        wi = om[i]
+        xi = x[i]
+        pi = dp[i]
+        if not (np.isfinite(ti) and np.isfinite(wi)) or abs(wi) > bounds[0]:
+            return False
+        if np.isfinite(xi):
+            nx += 1
+            if abs(xi) > bounds[1]:
+                return False
+        elif not (mask_nan and np.isnan(xi)):
+            return False
+        if np.isfinite(pi):
+            nd += 1
+            if abs(pi) > bounds[2]:
+                return False
+        elif not (mask_nan and np.isnan(pi)):
+            return False
+        if i > 0:
+            d = ti - t[i - 1]
+            if d < lo:
+                lo = d
+            if d > hi:
+                hi = d
+    if nx == 0 or nd == 0 or not lo > 0.0:
+        return False
+    if hi - lo > 0.5 * _JITTER * lo:
+        return False
+    if sample_time > 0.0 and (abs(lo - sample_time) > 0.5 * _RATE * sample_time
+                              or abs(hi - sample_time) > 0.5 * _RATE * sample_time):  # fmt: skip
+        return False
+    return True
+
+
+_JITTER = float(JITTER_TOL)
+_RATE = float(RATE_TOL)
+_ACCEPT: Any = None
+#: Channel bounds of the fast check by parameter set (the set is kept alive with them).
+_BOUNDS: dict[int, tuple[Any, NDArray[np.float64]]] = {}
+
+
+def _channel_bounds(params: Any) -> NDArray[np.float64]:
+    """``|value|`` bounds of speed, position and dP (:class:`ehafdd.channels.ChannelLimits`), inf if none."""
+    hit = _BOUNDS.get(id(params))
+    if hit is not None and hit[0] is params:
+        return hit[1]
+    lim = ChannelLimits()
+    stroke = lim.stroke(params)
+    b = [lim.bound(c, stroke) for c in ("omega_cmd", "position_m", "delta_p_pa")]
+    out = np.array([np.inf if v is None else float(v[0]) for v in b])
+    if len(_BOUNDS) >= 16:
+        _BOUNDS.clear()
+    _BOUNDS[id(params)] = (params, out)
+    return out
+
+
+def _accept_run(run: Any, sample_time: float | None, missing: str, params: Any) -> tuple[NDArray, ...] | None:
+    """The arrays of :func:`check_run` when one compiled pass shows every check passes; else None.
+
+    None sends the run through the NumPy checks, which raise the error (or accept a run
+    this conservative pass did not): a run accepted here is one they accept too, with the
+    same arrays, so the result never depends on which path ran.
+    """
+    global _ACCEPT
+    if missing not in ("error", "predict") or not isinstance(run, pd.DataFrame):
+        return None
+    if sample_time is not None and not (np.isfinite(sample_time) and sample_time > 0):
+        return None
+    try:
+        cols = tuple(run[c].to_numpy(dtype=float) for c in REQUIRED_COLUMNS)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if any(a.ndim != 1 or a.shape != cols[0].shape for a in cols):
+        return None
+    if _ACCEPT is None:
+        import numba
+
+        _ACCEPT = numba.njit(cache=True)(_accept_run_py)
+    st = 0.0 if sample_time is None else float(sample_time)
+    if not _ACCEPT(*cols, _channel_bounds(params), missing == "predict", st):
+        return None
+    return cols
 
 
 def build_measurements(
