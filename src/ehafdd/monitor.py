@@ -453,6 +453,7 @@ class ConditionMonitor:
         n = len(chunk)
         if n == 0:
             raise DataError("empty chunk")
+        x = dp = None
         if self.missing == "error" and all(c in chunk.columns for c in ("position_m", "delta_p_pa")):
             x = chunk["position_m"].to_numpy(dtype=float)
             dp = chunk["delta_p_pa"].to_numpy(dtype=float)
@@ -509,9 +510,9 @@ class ConditionMonitor:
         first = (-self.n_output) % self.decimate
         self.n_output += m
         keep = slice(first, None, self.decimate) if self.decimate > 1 else slice(None)
-        table = res.rows(keep).to_pandas()
+        extra: dict[str, Any] = {}
         if names is not None:
-            table["sensor_fault"] = pd.array(names[keep].astype(str), dtype="string")
+            extra["sensor_fault"] = pd.array(names[keep].astype(str), dtype="string")
         if self.severity is not None:
             if self.lag:
                 self._held_chunk = chunk.iloc[m:].reset_index(drop=True)
@@ -519,17 +520,18 @@ class ConditionMonitor:
             if m == 0:
                 self.prognosis_events = []
                 for name in SEVERITY_COLUMNS:
-                    table[name] = np.zeros(0)
-                return events, table
+                    extra[name] = np.zeros(0)
+                return events, res.rows(keep).to_pandas(extra)
             sev, self.prognosis_events = self.severity.update(
-                chunk["t"].to_numpy(dtype=float),
+                res.t,  # the chunk's validated time column
                 chunk["omega_cmd"].to_numpy(dtype=float),
-                chunk["position_m"].to_numpy(dtype=float),
+                chunk["position_m"].to_numpy(dtype=float),  # the rows of res (held rows first under a lag)
                 chunk["delta_p_pa"].to_numpy(dtype=float),
                 decision=dec,
             )
-            for name, values in sev.columns.items():
-                table[name] = values[keep]
+            extra.update({name: values[keep] for name, values in sev.columns.items()})
+        # one construction of the table: inserting the severity columns afterwards cost more than the rest
+        table = res.rows(keep).to_pandas(extra or None)
         return events, table
 
 
