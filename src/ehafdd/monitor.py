@@ -521,7 +521,10 @@ class ConditionMonitor:
                 self.prognosis_events = []
                 for name in SEVERITY_COLUMNS:
                     extra[name] = np.zeros(0)
-                return events, res.rows(keep).to_pandas(extra)
+                table = res.rows(keep).to_pandas(extra)
+                if names is not None:
+                    table["sensor_fault"] = table["sensor_fault"].astype("string")
+                return events, table
             sev, self.prognosis_events = self.severity.update(
                 res.t,  # the chunk's validated time column
                 chunk["omega_cmd"].to_numpy(dtype=float),
@@ -532,6 +535,8 @@ class ConditionMonitor:
             extra.update({name: values[keep] for name, values in sev.columns.items()})
         # one construction of the table: inserting the severity columns afterwards cost more than the rest
         table = res.rows(keep).to_pandas(extra or None)
+        if names is not None:
+            table["sensor_fault"] = table["sensor_fault"].astype("string")  # in place: the column keeps its position
         return events, table
 
 
