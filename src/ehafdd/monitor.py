@@ -244,7 +244,6 @@ class ConditionMonitor:
         n = len(chunk)
         if n == 0:
             raise DataError("empty chunk")
-        x = dp = None
         if self.missing == "error" and all(c in chunk.columns for c in ("position_m", "delta_p_pa")):
             x = chunk["position_m"].to_numpy(dtype=float)
             dp = chunk["delta_p_pa"].to_numpy(dtype=float)
@@ -303,17 +302,16 @@ class ConditionMonitor:
                 chunk = chunk.iloc[:m]
             if m == 0:
                 self.prognosis_events = []
-                for name in SEVERITY_COLUMNS:
-                    table[name] = np.zeros(0)
-                return events, table
-            sev, self.prognosis_events = self.severity.update(
-                res.t,  # the chunk's validated time column
-                chunk["omega_cmd"].to_numpy(dtype=float),
-                chunk["position_m"].to_numpy(dtype=float) if x is None else x,
-                chunk["delta_p_pa"].to_numpy(dtype=float) if dp is None else dp,
-                decision=dec,
-            )
-            extra = {name: values[keep] for name, values in sev.columns.items()}
+                extra = {name: np.zeros(0) for name in SEVERITY_COLUMNS}
+            else:
+                sev, self.prognosis_events = self.severity.update(
+                    chunk["t"].to_numpy(dtype=float),
+                    chunk["omega_cmd"].to_numpy(dtype=float),
+                    chunk["position_m"].to_numpy(dtype=float),
+                    chunk["delta_p_pa"].to_numpy(dtype=float),
+                    decision=dec,
+                )
+                extra = {name: values[keep] for name, values in sev.columns.items()}
         # one construction of the table: inserting the severity columns afterwards cost more than the rest
         table = res.rows(keep).to_pandas(extra)
         return events, table
