@@ -453,7 +453,6 @@ class ConditionMonitor:
         n = len(chunk)
         if n == 0:
             raise DataError("empty chunk")
-        x = dp = None
         if self.missing == "error" and all(c in chunk.columns for c in ("position_m", "delta_p_pa")):
             x = chunk["position_m"].to_numpy(dtype=float)
             dp = chunk["delta_p_pa"].to_numpy(dtype=float)
@@ -519,20 +518,16 @@ class ConditionMonitor:
                 chunk = chunk.iloc[:m]
             if m == 0:
                 self.prognosis_events = []
-                for name in SEVERITY_COLUMNS:
-                    extra[name] = np.zeros(0)
-                table = res.rows(keep).to_pandas(extra)
-                if names is not None:
-                    table["sensor_fault"] = table["sensor_fault"].astype("string")
-                return events, table
-            sev, self.prognosis_events = self.severity.update(
-                res.t,  # the chunk's validated time column
-                chunk["omega_cmd"].to_numpy(dtype=float),
-                chunk["position_m"].to_numpy(dtype=float),  # the rows of res (held rows first under a lag)
-                chunk["delta_p_pa"].to_numpy(dtype=float),
-                decision=dec,
-            )
-            extra.update({name: values[keep] for name, values in sev.columns.items()})
+                extra.update({name: np.zeros(0) for name in SEVERITY_COLUMNS})
+            else:
+                sev, self.prognosis_events = self.severity.update(
+                    chunk["t"].to_numpy(dtype=float),
+                    chunk["omega_cmd"].to_numpy(dtype=float),
+                    chunk["position_m"].to_numpy(dtype=float),
+                    chunk["delta_p_pa"].to_numpy(dtype=float),
+                    decision=dec,
+                )
+                extra.update({name: values[keep] for name, values in sev.columns.items()})
         # one construction of the table: inserting the severity columns afterwards cost more than the rest
         table = res.rows(keep).to_pandas(extra or None)
         if names is not None:
