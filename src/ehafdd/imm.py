@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -40,7 +40,14 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from ._atomic import save_figure
-from .decision import Decider, bank_separability_table, condition_levels, confirm_samples, decide_samples
+from .decision import (
+    Decider,
+    bank_separability_table,
+    condition_levels,
+    confirm_samples,
+    decide_samples,
+    lag_samples,
+)
 from .defaults import PRODUCT, DecisionRule, DiagnosisConfig, bank_parameters, resolve_noise
 from .errors import DataError, EhafddWarning, IllConditionedWarning, NonPositiveDefiniteWarning, ParameterError
 from .filters import EHAModeModel, FilterState
@@ -639,9 +646,11 @@ class IMMRunner:
         (per-channel masking, :func:`ehafdd.filters.base.mask_missing`; every channel
         missing = a prediction-only step).  Counted in :attr:`n_missing` (per channel)
         and :attr:`n_predict_only`.
-    consistency : bool
+    consistency : bool or 'nis'
         Also return the combined covariance and the per-mode NIS from :meth:`process`
         (``DiagnosisResult.covariance`` / ``.nis``); see :meth:`process_measurements_full`.
+        ``'nis'``: the per-mode NIS only (a by-product of the likelihood; the combined
+        covariance, the costly part, is skipped: what the novelty test needs).
         Off by default (the kernels then skip that work).
     hysteresis : float
         Probability margin of the decision rule (:func:`decide`), default 0.1.
@@ -670,7 +679,7 @@ class IMMRunner:
         cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         smoothing_window: int = SMOOTHING_WINDOW,
         missing: Literal["error", "predict"] = "error",
-        consistency: bool = False,
+        consistency: bool | str = False,
         hysteresis: float = DEFAULT_HYSTERESIS,
         hold: int = 0,
         rule: DecisionRule | None = None,
@@ -678,7 +687,10 @@ class IMMRunner:
     ):
         if not isinstance(spec, BankSpec):
             raise ParameterError(f"spec must be a BankSpec, got {type(spec).__name__}")
+        if consistency not in (True, False, "nis"):
+            raise ParameterError(f"consistency must be True, False or 'nis', got {consistency!r}")
         self.consistency = bool(consistency)
+        self._want: bool | str = "nis" if consistency == "nis" else self.consistency
         if missing not in MISSING:
             raise ParameterError(f"missing must be one of {', '.join(MISSING)}, got {missing!r}")
         self.missing = missing
@@ -727,6 +739,11 @@ class IMMRunner:
             lv = fv = np.zeros(n_modes, dtype=np.int64)
         table = bank_separability_table(spec.params, rule.gate_window_s) if rule.gate_distance > 0 else None
         self._decider = Decider(spec.mode_numbers, lv, fv, rule, dt, table, levels=self.levels)
+        #: Fixed lag of the decisions in samples (``rule.lag_s``): :meth:`process` returns the
+        #: rows of the stream this many samples late, :meth:`flush` the rest at its end.
+        self.lag = self._decider.lag
+        self._held_lost = np.zeros(0, dtype=bool)
+        self._pending: dict[str, Any] | None = None
         self._smoothed = 0  # samples smoothed so far (the stream index of the next one)
         self._last_decision: int | None = None
         self._empty_nis = np.empty((0, n))
@@ -816,7 +833,7 @@ class IMMRunner:
         return mu, x, P, nis
 
     def _process(
-        self, omega: ArrayLike, z: ArrayLike, want: bool
+        self, omega: ArrayLike, z: ArrayLike, want: bool | str
     ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray[np.bool_]]:
         om = np.ascontiguousarray(np.asarray(omega, dtype=float))
         zz = np.ascontiguousarray(np.asarray(z, dtype=float))
@@ -826,8 +843,9 @@ class IMMRunner:
             raise ParameterError(f"z must have shape ({T}, {m}) for {self.spec.strategy}, got {zz.shape}")
         if not np.all(np.isfinite(om)):
             raise ParameterError("inputs must be finite")
-        nan = np.isnan(zz)
-        if np.any(np.isinf(zz)) or (self.missing == "error" and nan.any()):
+        # one pass when every measurement is finite (the usual case); the masks only otherwise
+        nan = None if np.isfinite(zz).all() else np.isnan(zz)
+        if nan is not None and (np.any(np.isinf(zz)) or (self.missing == "error" and nan.any())):
             raise ParameterError(
                 "measurements must be finite"
                 + ("" if self.missing == "predict" else " (use missing='predict' to mask NaN channels)")
@@ -835,7 +853,7 @@ class IMMRunner:
         mu_out = np.empty((T, self.n_modes))
         x_out = np.empty((T, 4))
         nis_out = np.empty((T, self.n_modes)) if want else self._empty_nis
-        P_out = np.empty((T, 4, 4)) if want else self._empty_cov
+        P_out = np.empty((T, 4, 4)) if want is True else self._empty_cov  # want == 'nis': the NIS only
         lost = np.zeros(T, dtype=bool)
         if T == 0:
             return mu_out, x_out, np.empty((0, 4, 4)), np.empty((0, self.n_modes)), lost
@@ -847,7 +865,7 @@ class IMMRunner:
         else:
             self._run_reference(om, zz, mu_out, x_out, nis_out, P_out, lost)
         self.n_samples += T
-        if nan.any():
+        if nan is not None and nan.any():
             self.n_missing += nan.sum(axis=0)
             self.n_predict_only += int(nan.all(axis=1).sum())
         self._warn(before)
@@ -939,6 +957,7 @@ class IMMRunner:
                 x_out[k] = x
                 if nis_out.shape[0]:
                     nis_out[k] = nis
+                if P_out.shape[0]:
                     P_out[k] = P
                 if _lost(cbar, ll):
                     self.stats[2] += 1
@@ -998,8 +1017,9 @@ class IMMRunner:
         return out
 
     def decide(
-        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None
-    ) -> NDArray[np.int64]:
+        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None,
+        final: bool = False,
+    ) -> NDArray[np.int64]:  # fmt: skip
         """Decisions continuing the previous chunks (:meth:`decide_all` without the levels).
 
         Parameters
@@ -1008,17 +1028,23 @@ class IMMRunner:
         likelihood_lost : ndarray of bool, shape (T,), optional
         omega : ndarray, shape (T,), optional
             Pump-speed command (a rule with a gate or a minimum speed needs it).
+        final : bool
+            The stream ends with this chunk (:meth:`decide_all`).
         """
-        return self.decide_all(smoothed, likelihood_lost, omega)[0]
+        return self.decide_all(smoothed, likelihood_lost, omega, final)[0]
 
     def decide_all(
-        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None
-    ) -> tuple[NDArray[np.int64], NDArray[np.int8] | None, NDArray[np.int8] | None]:
+        self, smoothed: NDArray, likelihood_lost: NDArray | None = None, omega: NDArray | None = None,
+        final: bool = False,
+    ) -> tuple[NDArray[np.int64], NDArray[np.int8] | None, NDArray[np.int8] | None]:  # fmt: skip
         """``decision``, ``leakage_level``, ``friction_level`` by the rule (:class:`ehafdd.decision.Decider`).
 
         The decision of diagnose, monitor and the library: the rule on the smoothed
         probabilities, continuing the previous chunks; -1 (unknown, and level -1) where
-        the likelihood was lost.  Levels are None unless the runner decides them.
+        the likelihood was lost.  Levels are None unless the runner decides them.  With a
+        fixed lag (:attr:`lag` samples) the decisions returned are those that became
+        final: of the samples held from the previous calls, then of this chunk less the
+        last :attr:`lag` samples of the stream (all of them with ``final``).
 
         Parameters
         ----------
@@ -1026,6 +1052,8 @@ class IMMRunner:
         likelihood_lost : ndarray of bool, shape (T,), optional
         omega : ndarray, shape (T,), optional
             Pump-speed command (needed by a rule with a gate or a minimum speed).
+        final : bool
+            The stream ends with this chunk: the held decisions are returned too.
         """
         p = np.ascontiguousarray(np.asarray(smoothed, dtype=float))
         if omega is None:
@@ -1033,8 +1061,16 @@ class IMMRunner:
                 raise ParameterError("a decision rule with a gate or a minimum speed needs the pump speed")
             omega = np.zeros(p.shape[0])
         dec, dl, df = self._decider.process(p, omega)
-        lost = None if likelihood_lost is None else np.asarray(likelihood_lost, dtype=bool)
-        if lost is not None and lost.any():
+        lost = np.zeros(p.shape[0], dtype=bool) if likelihood_lost is None else np.asarray(likelihood_lost, bool)
+        if self.lag:
+            if final:
+                tail = self._decider.flush()
+                dec = np.concatenate([dec, tail[0]])
+                dl, df = (None, None) if dl is None else (np.concatenate([dl, tail[1]]), np.concatenate([df, tail[2]]))
+            lost = np.concatenate([self._held_lost, lost])
+            self._held_lost = lost[dec.shape[0] :]
+            lost = lost[: dec.shape[0]]
+        if lost.any():
             dec[lost] = DECISION_UNKNOWN
         levels: list[NDArray[np.int8] | None] = []
         for a in (dl, df):
@@ -1042,14 +1078,17 @@ class IMMRunner:
                 levels.append(None)
                 continue
             a8 = a.astype(np.int8)
-            if lost is not None and lost.any():
+            if lost.any():
                 a8[lost] = -1
             levels.append(a8)
         return dec, levels[0], levels[1]
 
     @property
     def decision(self) -> int | None:
-        """The decision of the last sample processed (None before the first; -1 if its likelihood was lost)."""
+        """The decision of the last row output (None before the first; -1 if its likelihood was lost).
+
+        Without a fixed lag the last sample processed; with one, :attr:`lag` samples earlier until :meth:`flush`.
+        """
         return self._last_decision
 
     def process(self, chunk: pd.DataFrame) -> DiagnosisResult:
@@ -1066,7 +1105,10 @@ class IMMRunner:
         -------
         DiagnosisResult
             Of the chunk's samples (labels carried); the decisions continue those of the
-            previous chunks.
+            previous chunks.  With a fixed lag (``rule.lag_s``, :attr:`lag` samples) the
+            rows whose decisions became final: those held from the previous chunks, then
+            this chunk's less the last :attr:`lag` samples of the stream; :meth:`flush`
+            gives the rest at the end.
         """
         if not isinstance(chunk, pd.DataFrame):
             raise DataError(f"chunk must be a pandas DataFrame, got {type(chunk).__name__}")
@@ -1079,27 +1121,41 @@ class IMMRunner:
         return self._result(meas, labels, True)
 
     def _result(self, meas: Measurements, labels: NDArray[np.int64] | None, causal: bool) -> DiagnosisResult:
-        mu, x, P, nis, lost = self._process(meas.omega, meas.z(self.spec.kind), self.consistency)
+        mu, x, P, nis, lost = self._process(meas.omega, meas.z(self.spec.kind), self._want)
         smooth = self.smooth(mu)
         dec, dl, df = self.decide_all(smooth, lost, meas.omega)
+        rows = {"t": meas.t, "mu": mu, "smooth": smooth, "x": x, "P": P, "nis": nis, "lost": lost, "labels": labels}
+        if self.lag:
+            rows = self._hold_rows(rows, dec.shape[0])
+        return self._rows_result(rows, dec, dl, df, causal)
+
+    def _hold_rows(self, rows: dict[str, Any], done: int) -> dict[str, Any]:
+        """The first ``done`` of the held and the new rows; the rest are held (fixed lag)."""
+        if self._pending is not None:
+            rows = {k: None if v is None else np.concatenate([self._pending[k], v]) for k, v in rows.items()}
+        self._pending = {k: None if v is None else v[done:] for k, v in rows.items()}
+        return {k: None if v is None else v[:done] for k, v in rows.items()}
+
+    def _rows_result(self, rows: dict[str, Any], dec: NDArray[np.int64], dl: Any, df: Any,
+                     causal: bool) -> DiagnosisResult:  # fmt: skip
         if dec.shape[0]:
             self._last_decision = int(dec[-1])
         return DiagnosisResult(
-            t=meas.t,
-            mode_probabilities=mu,
-            smoothed_probabilities=smooth,
-            state=x,
+            t=rows["t"],
+            mode_probabilities=rows["mu"],
+            smoothed_probabilities=rows["smooth"],
+            state=rows["x"],
             strategy=self.spec.strategy,
             filtered=self.spec.filtered,
             interacting=self.interacting,
             mode_numbers=self.spec.mode_numbers,
             mode_names=tuple(self.spec.params.condition(i).short for i in self.spec.mode_numbers),
-            condition=labels,
+            condition=rows["labels"],
             missing=self.missing_counts(),
-            covariance=P if self.consistency else None,
-            nis=nis if self.consistency else None,
+            covariance=rows["P"] if self._want is True else None,
+            nis=rows["nis"] if self.consistency else None,
             decision=dec,
-            likelihood_lost=lost,
+            likelihood_lost=rows["lost"],
             hysteresis=self.hysteresis,
             hold=self.hold,
             smoothing_window=self.smoothing_window,
@@ -1108,6 +1164,35 @@ class IMMRunner:
             leakage_level=dl,
             friction_level=df,
         )
+
+    def flush(self) -> DiagnosisResult:
+        """The rows still held at the end of the stream (fixed lag), now final; no rows without a lag.
+
+        After the last :meth:`process` call: the concatenated results of every
+        :meth:`process` call and this one equal the batch :func:`diagnose`.
+
+        Returns
+        -------
+        DiagnosisResult
+        """
+        n = self.n_modes
+        empty = {"t": np.zeros(0), "mu": np.zeros((0, n)), "smooth": np.zeros((0, n)), "x": np.zeros((0, 4)),
+                 "P": np.zeros((0, 4, 4)), "nis": np.zeros((0, n)), "lost": np.zeros(0, dtype=bool),
+                 "labels": None}  # fmt: skip
+        rows = self._pending if self._pending is not None else empty
+        self._pending = None
+        dec, dl, df = self._decider.flush()
+        lost = self._held_lost
+        self._held_lost = np.zeros(0, dtype=bool)
+        if lost.any():
+            dec[lost] = DECISION_UNKNOWN
+        levels = []
+        for a in (dl, df):
+            a8 = None if a is None else a.astype(np.int8)
+            if a8 is not None and lost.any():
+                a8[lost] = -1
+            levels.append(a8)
+        return self._rows_result(rows, dec, levels[0], levels[1], True)
 
 
 def _run_columns(
@@ -1155,6 +1240,29 @@ def _labels(run: pd.DataFrame, mode_numbers: Sequence[int]) -> NDArray[np.int64]
 
 
 # --------------------------------------------------------------------------- results
+
+
+#: Column indexes of the diagnosis tables built so far, by column names (a handful of layouts).
+_COLUMNS: dict[tuple[str, ...], pd.Index] = {}
+
+
+def _frame(data: dict[str, Any], n: int) -> pd.DataFrame:
+    """``pd.DataFrame(data)`` for 1-D columns of length ``n``, built with less per-call overhead.
+
+    The monitor builds one small table per chunk, where the constructor's per-column checks
+    and the column index cost more than the data: the column index is built once per layout
+    and the columns go to pandas' array constructor (same frame: values, dtypes, names, index).
+    """
+    names = tuple(data)
+    cols = _COLUMNS.get(names)
+    if cols is None:
+        if len(_COLUMNS) >= 64:
+            _COLUMNS.clear()
+        cols = _COLUMNS[names] = pd.Index(list(names))
+    make = getattr(pd.DataFrame, "_from_arrays", None)
+    if make is None:  # pragma: no cover - a pandas without the array constructor
+        return pd.DataFrame(data)
+    return make([np.asarray(v) for v in data.values()], columns=cols, index=pd.RangeIndex(n))  # type: ignore[no-any-return]
 
 
 def _array_equal(a: Any, b: Any) -> bool:
@@ -1313,7 +1421,7 @@ class DiagnosisResult:
                                          "pass the decisions")  # fmt: skip
                 dt = float(np.median(np.diff(t))) if T > 1 else 1.0
                 idx = decide_samples(self.smoothed_probabilities, r.threshold, r.hysteresis, confirm_samples(r, dt),
-                                     r.evidence_nat_s, dt)  # fmt: skip
+                                     r.evidence_nat_s, dt, lag=lag_samples(r, dt))  # fmt: skip
                 nums = np.asarray(self.mode_numbers, dtype=np.int64)
                 dec = np.where(idx >= 0, nums[np.maximum(idx, 0)], 0)
                 dec[lost] = DECISION_UNKNOWN
@@ -1478,13 +1586,20 @@ class DiagnosisResult:
         cols = np.array([idx[int(c)] for c in self.condition[ok]])  # type: ignore[index]
         return float(mu[np.flatnonzero(ok), cols].mean())
 
-    def to_pandas(self) -> pd.DataFrame:
+    def to_pandas(self, extra: Mapping[str, ArrayLike] | None = None) -> pd.DataFrame:
         """The diagnosis table of :data:`ehafdd.schema.DIAGNOSIS_COLUMNS` (names, order and dtypes).
 
         Columns t, mu_<i>, mu_smooth_<i> (i = condition number), est_<state>, with the
         consistency outputs ``var_<state>`` (diagonal of the combined covariance) and
         ``nis_<i>`` (NIS of mode i's filter), then decision, likelihood_lost, with
         labels condition, and with level decisions leakage_level and friction_level.
+
+        Parameters
+        ----------
+        extra : mapping of str to array_like, optional
+            Further columns (one value per sample) appended after those, in their order
+            (the monitor's severity columns): the table is built once, which costs far
+            less than inserting columns into it afterwards.
         """
         data: dict[str, Any] = {"t": self.t}
         for c, col in zip(self.mode_numbers, self.mode_probabilities.T, strict=True):
@@ -1506,7 +1621,12 @@ class DiagnosisResult:
         if self.leakage_level is not None and self.friction_level is not None:
             data["leakage_level"] = self.leakage_level
             data["friction_level"] = self.friction_level
-        return pd.DataFrame(data)
+        if extra:
+            clash = sorted(set(extra) & set(data))
+            if clash:
+                raise ParameterError(f"extra columns {', '.join(clash)} clash with the diagnosis columns")
+            data.update(extra)
+        return _frame(data, self.n_samples)
 
     def true_mode_nis(self) -> NDArray[np.float64]:
         """NIS of the filter of the true condition per sample (NaN where not scored; needs consistency and labels)."""
@@ -1603,7 +1723,7 @@ def diagnose(
     chunk_size: int = 200_000,
     progress: bool = False,
     missing: Literal["error", "predict"] = "error",
-    consistency: bool = False,
+    consistency: bool | str = False,
     hysteresis: float = DEFAULT_HYSTERESIS,
     hold: int = 0,
     final_window_s: float = FINAL_WINDOW_S,
@@ -1647,9 +1767,10 @@ def diagnose(
         NaN in ``position_m`` / ``delta_p_pa``: rejected, or masked per channel
         (:mod:`ehafdd.measurements` for the derived channels, :class:`IMMRunner`).
         The counts are in ``DiagnosisResult.missing``.
-    consistency : bool
+    consistency : bool or 'nis'
         Also return the combined covariance (T, 4, 4) and the per-mode NIS (T, n)
-        (``DiagnosisResult.covariance`` / ``.nis``, :meth:`IMMRunner.process_measurements_full`).
+        (``DiagnosisResult.covariance`` / ``.nis``, :meth:`IMMRunner.process_measurements_full`);
+        ``'nis'``: the per-mode NIS only (no covariance, at a fraction of the cost).
     hysteresis, hold : float, int
         Decision rule of the first release (:func:`decide`), when ``rule`` is not given.
     final_window_s : float
@@ -1691,7 +1812,7 @@ def diagnose(
     with tqdm(total=T, disable=not progress, unit="sample", desc=spec.strategy, leave=False) as bar:
         for a in range(0, T, max(int(chunk_size), 1)):
             b = min(T, a + int(chunk_size))
-            mu, x, P, nis, lost = runner._process(meas.omega[a:b], z[a:b], consistency)
+            mu, x, P, nis, lost = runner._process(meas.omega[a:b], z[a:b], runner._want)
             mus.append(mu)
             xs.append(x)
             niss.append(nis)
@@ -1701,7 +1822,7 @@ def diagnose(
     mu = np.concatenate(mus)
     smoothed = runner.smooth(mu)
     lost_all = np.concatenate(losts)
-    dec, dl, df = runner.decide_all(smoothed, lost_all, meas.omega)
+    dec, dl, df = runner.decide_all(smoothed, lost_all, meas.omega, final=True)
     return DiagnosisResult(
         t=meas.t,
         mode_probabilities=mu,
@@ -1714,7 +1835,7 @@ def diagnose(
         mode_names=tuple(p.condition(i).short for i in spec.mode_numbers),
         condition=labels,
         missing=runner.missing_counts(),
-        covariance=np.concatenate(Ps) if consistency else None,
+        covariance=np.concatenate(Ps) if runner._want is True else None,
         nis=np.concatenate(niss) if consistency else None,
         decision=dec,
         likelihood_lost=lost_all,

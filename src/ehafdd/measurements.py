@@ -67,7 +67,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal as _sig
 
-from .channels import JITTER_TOL, RATE_TOL, check_channels
+from .channels import JITTER_TOL, RATE_TOL, ChannelLimits, check_channels
 from .errors import DataError, ParameterError, SignalError
 from .reference import POSITION_NOISE_VAR_M2
 from .signals import butter_lowpass, butter_sos, differentiate, measurement_noise_cov
@@ -88,6 +88,8 @@ __all__ = [
     "measurement_model",
     "estimate_measurement_noise",
     "noise_window_mask",
+    "command_is_steady",
+    "steady_noise_window",
 ]
 
 #: Default low-pass cut-off [Hz]: 1.1 x 50 Hz (above the 40 Hz highest bandwidth of Table 5-8).
@@ -264,6 +266,9 @@ def check_run(
         Missing column, non-finite value (naming the first bad row), non-increasing or
         irregular time, or a sample period different from ``sample_time``.
     """
+    fast = _accept_run(run, sample_time, missing, params)
+    if fast is not None:
+        return fast
     if missing not in ("error", "predict"):
         raise DataError(f"missing must be 'error' or 'predict', got {missing!r}")
     mask_nan = missing == "predict"
@@ -303,6 +308,110 @@ def check_run(
             f"column 't': sample period {step:.6g} s differs from the model sample time {sample_time:.6g} s{hint}"
         )
     return tuple(out)
+
+
+def _accept_run_py(
+    t: NDArray, om: NDArray, x: NDArray, dp: NDArray, bounds: NDArray, mask_nan: bool, sample_time: float
+) -> bool:  # pragma: no cover - compiled by numba (the NumPy checks of check_run are the reference)
+    """One pass over a chunk: True only where every check of :func:`check_run` passes.
+
+    Conservative: finite time and speed; finite position and dP (or NaN with
+    ``mask_nan``, at least one finite sample each, never inf); every ``|value|`` within
+    ``bounds`` (speed, position, dP); the sample steps within half the jitter tolerance of
+    their smallest and, with ``sample_time > 0``, within half the rate tolerance of it.  The
+    median step lies between the smallest and the largest, so the median-based checks pass
+    too (with a factor of two to spare for rounding).
+    """
+    n = t.shape[0]
+    if n < 3:
+        return False
+    nx = 0
+    nd = 0
+    lo = np.inf
+    hi = -np.inf
+    for i in range(n):
+        ti = t[i]
+        wi = om[i]
+        xi = x[i]
+        pi = dp[i]
+        if not (np.isfinite(ti) and np.isfinite(wi)) or abs(wi) > bounds[0]:
+            return False
+        if np.isfinite(xi):
+            nx += 1
+            if abs(xi) > bounds[1]:
+                return False
+        elif not (mask_nan and np.isnan(xi)):
+            return False
+        if np.isfinite(pi):
+            nd += 1
+            if abs(pi) > bounds[2]:
+                return False
+        elif not (mask_nan and np.isnan(pi)):
+            return False
+        if i > 0:
+            d = ti - t[i - 1]
+            if d < lo:
+                lo = d
+            if d > hi:
+                hi = d
+    if nx == 0 or nd == 0 or not lo > 0.0:
+        return False
+    if hi - lo > 0.5 * _JITTER * lo:
+        return False
+    if sample_time > 0.0 and (abs(lo - sample_time) > 0.5 * _RATE * sample_time
+                              or abs(hi - sample_time) > 0.5 * _RATE * sample_time):  # fmt: skip
+        return False
+    return True
+
+
+_JITTER = float(JITTER_TOL)
+_RATE = float(RATE_TOL)
+_ACCEPT: Any = None
+#: Channel bounds of the fast check by parameter set (the set is kept alive with them).
+_BOUNDS: dict[int, tuple[Any, NDArray[np.float64]]] = {}
+
+
+def _channel_bounds(params: Any) -> NDArray[np.float64]:
+    """``|value|`` bounds of speed, position and dP (:class:`ehafdd.channels.ChannelLimits`), inf if none."""
+    hit = _BOUNDS.get(id(params))
+    if hit is not None and hit[0] is params:
+        return hit[1]
+    lim = ChannelLimits()
+    stroke = lim.stroke(params)
+    b = [lim.bound(c, stroke) for c in ("omega_cmd", "position_m", "delta_p_pa")]
+    out = np.array([np.inf if v is None else float(v[0]) for v in b])
+    if len(_BOUNDS) >= 16:
+        _BOUNDS.clear()
+    _BOUNDS[id(params)] = (params, out)
+    return out
+
+
+def _accept_run(run: Any, sample_time: float | None, missing: str, params: Any) -> tuple[NDArray, ...] | None:
+    """The arrays of :func:`check_run` when one compiled pass shows every check passes; else None.
+
+    None sends the run through the NumPy checks, which raise the error (or accept a run
+    this conservative pass did not): a run accepted here is one they accept too, with the
+    same arrays, so the result never depends on which path ran.
+    """
+    global _ACCEPT
+    if missing not in ("error", "predict") or not isinstance(run, pd.DataFrame):
+        return None
+    if sample_time is not None and not (np.isfinite(sample_time) and sample_time > 0):
+        return None
+    try:
+        cols = tuple(run[c].to_numpy(dtype=float) for c in REQUIRED_COLUMNS)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if any(a.ndim != 1 or a.shape != cols[0].shape for a in cols):
+        return None
+    if _ACCEPT is None:
+        import numba
+
+        _ACCEPT = numba.njit(cache=True)(_accept_run_py)
+    st = 0.0 if sample_time is None else float(sample_time)
+    if not _ACCEPT(*cols, _channel_bounds(params), missing == "predict", st):
+        return None
+    return cols
 
 
 def build_measurements(
@@ -603,6 +712,107 @@ def noise_window_mask(t: ArrayLike, segment_s: tuple[float, float] | None, windo
         t0 = float(tt[0]) if tt.size else 0.0
         return (tt >= t0) & (tt < t0 + float(window_s))
     return (tt >= float(segment_s[0])) & (tt < float(segment_s[1]))
+
+
+def command_is_steady(omega: ArrayLike) -> bool:
+    """The steadiness test of a pump-speed command over a window: range <= max(10 % of its mean magnitude, 5 rad/s).
+
+    Parameters
+    ----------
+    omega : array_like
+        Command over the window [rad/s] (empty: steady).
+    """
+    om = np.asarray(omega, dtype=float)
+    if om.size == 0:
+        return True
+    return bool(float(np.ptp(om)) <= max(0.1 * float(np.mean(np.abs(om))), 5.0))
+
+
+def _stretch_end(om: NDArray[np.float64], i0: int, stop: int) -> int:
+    """First index after ``i0`` (up to ``stop``) at which ``om[i0:k + 1]`` fails :func:`command_is_steady`."""
+    seg = om[i0:stop]
+    hi = np.maximum.accumulate(seg)
+    lo = np.minimum.accumulate(seg)
+    mean = np.cumsum(np.abs(seg)) / np.arange(1, seg.size + 1)
+    bad = (hi - lo) > np.maximum(0.1 * mean, 5.0)
+    return i0 + int(np.argmax(bad)) if bad.any() else stop
+
+
+def steady_noise_window(
+    t: ArrayLike,
+    omega: ArrayLike,
+    window_s: float,
+    settle_s: float,
+    search_s: float = 10.0,
+    min_s: float | None = None,
+) -> tuple[tuple[float, float] | None, bool]:
+    r"""The head window of eq. (6-8) that skips start-up transients: the first steady stretch of the command.
+
+    The log is cut into *stretches* over which the pump-speed command passes
+    :func:`command_is_steady` (a stretch ends at the first sample that would make it fail);
+    the log's start counts as a step, since a log may start from rest.  The window is
+    ``[a, b)`` with ``a`` = the start of the first stretch that qualifies plus
+    ``settle_s`` (the actuator's transient after a step), ``b = min(a + window_s,`` end
+    of the stretch``)``; a stretch qualifies when ``b - a >= min_s`` and ``a`` lies within
+    the first ``search_s`` seconds of the log.  None when no stretch qualifies (the caller
+    then uses the plain head, and the steadiness warning says why).
+
+    The window depends only on the samples before its end, so a stream read up to the
+    point where the window is ``final`` gives the same window as the whole log.
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Sample times [s].
+    omega : array_like, shape (T,)
+        Pump-speed command [rad/s].
+    window_s : float
+        Longest window [s].
+    settle_s : float
+        Skip after the start of a stretch [s].
+    search_s : float
+        The window must start within this long after the first sample [s].
+    min_s : float, optional
+        Shortest window [s] (default ``window_s / 2``).
+
+    Returns
+    -------
+    window : (float, float) or None
+        Absolute bounds ``(a, b)`` [s].
+    final : bool
+        The samples given decide it: more samples of the same log cannot change it.
+
+    References
+    ----------
+    Thesis eq. (6-8) and Section 6.1 (R on a constant-speed segment of Test 1, after the
+    start-up of the run).
+    """
+    tt = np.asarray(t, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    if tt.size == 0:
+        return None, False
+    if om.shape != tt.shape:
+        raise DataError(f"omega must have the shape of t {tt.shape}, got {om.shape}")
+    w, settle, search = float(window_s), float(settle_s), float(search_s)
+    shortest = 0.5 * w if min_s is None else float(min_s)
+    t0, t_end = float(tt[0]), float(tt[-1])
+    # no window starting within the search can reach past this index
+    stop = min(int(np.searchsorted(tt, t0 + search + settle + w, side="right")) + 1, tt.size)
+    i0 = 0
+    while i0 < stop:
+        a = float(tt[i0]) + settle
+        if a > t0 + search:
+            return None, True
+        e = _stretch_end(om, i0, stop)
+        if e < stop:  # the stretch ended at t[e]: decided
+            b = min(a + w, float(tt[e]))
+            if b - a >= shortest:
+                return (a, b), True
+            i0 = e
+            continue
+        # steady up to the last sample looked at: the full window, once the data reach its end
+        return ((a, a + w), True) if t_end >= a + w else (None, False)
+    return None, t_end >= t0 + search
 
 
 def estimate_measurement_noise(
