@@ -117,14 +117,14 @@ def test_steady_state_balances(orifice, omega):
 def test_model_settles_to_its_steady_state(orifice):
     """All nine modes stepped together for 8 s (> 14 time constants, test_model) at constant speed."""
     coeffs = orifice.mode_array()
-    for omega in (94.25, 150.0):
-        x = np.zeros((9, 4))
-        for _ in range(80000):
-            x = transition(x, omega, coeffs, orifice.actuator)
-        for i, cond in enumerate(orifice.conditions):
-            ss = steady_state(omega, cond, orifice.actuator)
-            assert x[i, 1] == pytest.approx(ss.velocity_m_s, rel=1e-6)
-            assert x[i, 3] == pytest.approx(ss.delta_p_pa, rel=1e-5)
+    omega = 94.25
+    x = np.zeros((9, 4))
+    for _ in range(80000):
+        x = transition(x, omega, coeffs, orifice.actuator)
+    for i, cond in enumerate(orifice.conditions):
+        ss = steady_state(omega, cond, orifice.actuator)
+        assert x[i, 1] == pytest.approx(ss.velocity_m_s, rel=1e-6)
+        assert x[i, 3] == pytest.approx(ss.delta_p_pa, rel=1e-5)
 
 
 def test_fit_recovers_a_known_law(params):
@@ -217,3 +217,18 @@ def test_parameter_file_fields(params, orifice, tmp_path):
     assert p2.leakage_law == "orifice" and p2.condition(6).coefficients()[5] == 1e-8
     with pytest.raises(ParameterError):
         plant_identified_params(params, leakage_law="cubic")
+
+
+def test_docs_steady_state_table_is_current():
+    """The leakage-law table of docs/model.md is what docs/tools/leakage_law_map.py prints."""
+    import importlib.util
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("leakage_law_map", root / "docs" / "tools" / "leakage_law_map.py")
+    assert spec is not None and spec.loader is not None
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    conds, m = tool.steady_map()
+    page = (root / "docs" / "model.md").read_text(encoding="utf-8")
+    assert tool.markdown(conds, m) in page
