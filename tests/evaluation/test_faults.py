@@ -176,3 +176,9 @@ def test_steady_mask_of_a_smooth_command_leaves_out_only_steps_and_changes():
     m = _steady_mask(t, omega, cond, fs)
     assert not m[t < 0.3].any() and m[(t >= 0.3) & (t < 1.5)].all()
     assert not m[(t >= 1.5) & (t < 1.8)].any() and m[t >= 1.8].all()
+
+
+def test_a_case_does_not_depend_on_the_other_rows_chosen():
+    full = {(c.name, c.seed): c for c in fault_cases([1000, 1001])}
+    for c in fault_cases([1001, 1000], ["load 300-1000 N", "delta_p stuck"]):
+        assert c == full[(c.name, c.seed)]

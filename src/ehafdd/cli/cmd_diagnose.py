@@ -38,7 +38,10 @@ MAX_SAMPLES = 1_000_000
 MAX_SAMPLES_CONSISTENCY = 600_000
 
 #: What the novelty test costs (measured by ``ehafdd bench``; the reason it is off by default).
-NOVELTY_COST = "it costs about 45 %% more time"
+NOVELTY_COST = (
+    "with its product calibration it rarely fires where the sensor checks do not, see docs/sensor-faults.md; "
+    "it costs about 9 %% more time"
+)
 
 EXAMPLES = """\
   ehafdd diagnose run.parquet --out probs.parquet --json          # the product configuration
@@ -105,7 +108,7 @@ def register(sub: Any) -> None:
                    help="sensor-fault isolation (ehafdd.isolation, packaged thresholds): a sensor_fault column naming "
                    "a faulty sensor ('' for none), decision -1 (unknown) where one is named; with --missing predict the "
                    "flagged samples are dropped (delta_p replaced by p_a - p_b where both ports are healthy) and the "
-                   "diagnosis goes on with the others (default off: it costs about 25 %% more time)")  # fmt: skip
+                   "diagnosis goes on with the others (default off: it costs about 35 %% more time)")  # fmt: skip
     p.add_argument("--novelty", action=argparse.BooleanOptionalAction, default=False,
                    help="the windowed-NIS novelty test (ehafdd.novelty; thresholds calibrated for the product "
                    "configuration, so options that change the bank, the measurements or R are refused with it): "

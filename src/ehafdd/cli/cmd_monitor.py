@@ -113,11 +113,12 @@ def register(sub: Any) -> None:
     p.add_argument("--novelty", action=argparse.BooleanOptionalAction, default=False,
                    help="the windowed-NIS novelty test, as diagnose --novelty: decision -1 and levels -1 where no "
                    "condition of the bank fits; 'unknown condition from t=...' and its end are printed, counts in the "
-                   "summary (default off: it costs about 45 %% more time)")  # fmt: skip
+                   "summary (default off: with its product calibration it rarely fires where the sensor checks do "
+                   "not, see docs/sensor-faults.md; it costs about 9 %% more time)")  # fmt: skip
     p.add_argument("--sensor-check", action=argparse.BooleanOptionalAction, default=False,
                    help="the sensor-fault tests, as diagnose --sensor-check: a sensor_fault column, decision -1 where "
                    "a sensor is named (with --missing predict its samples are dropped instead); 'sensor delta_p: ... "
-                   "from t=...' and its end are printed, counts in the summary (default off: about 25 %% more time)")  # fmt: skip
+                   "from t=...' and its end are printed, counts in the summary (default off: about 35 %% more time)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="events as JSON lines, then a JSON summary line")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
     add_params_option(p, BANK_PARAMS_HELP)

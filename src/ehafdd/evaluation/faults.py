@@ -176,7 +176,9 @@ def fault_cases(seeds: Sequence[int], names: Sequence[str] | None = None) -> lis
 
             raise ParameterError(f"unknown fault {r!r}{suggest(r, list(FAULT_FAMILY))}")
     out = []
-    for i, name in enumerate(rows):
+    index = {name: i for i, name in enumerate(FAULT_FAMILY)}
+    for name in rows:
+        i = index[name]  # the row's place in the family: a case does not depend on which other rows are chosen
         sensor, drift, gen = FAULT_FAMILY[name]
         for seed in seeds:
             g = np.random.default_rng([int(seed) & 0xFFFFFFFF, 0xFA017, i])
