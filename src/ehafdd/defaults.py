@@ -575,8 +575,9 @@ def r_window_warnings(config: DiagnosisConfig, run: pd.DataFrame, noise: dict[st
     est = np.diag(noise["svsf"])
     for i, what in ((1, "velocity"), (3, "pressure")):
         if est[i] > 10.0 * ref[i]:
+            hint = "" if config.r_settle_s > 0 or config.r_segment_s is not None else "; --r-settle skips a start-up"
             out.append(f"the {what} variance in the R window is {est[i] / ref[i]:.0f} x the parameter file's "
-                       "(a transient or a fault, not sensor noise?)")  # fmt: skip
+                       f"(a transient or a fault, not sensor noise?{hint})")  # fmt: skip
     return out
 
 
