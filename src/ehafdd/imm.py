@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -838,8 +838,9 @@ class IMMRunner:
             raise ParameterError(f"z must have shape ({T}, {m}) for {self.spec.strategy}, got {zz.shape}")
         if not np.all(np.isfinite(om)):
             raise ParameterError("inputs must be finite")
-        nan = np.isnan(zz)
-        if np.any(np.isinf(zz)) or (self.missing == "error" and nan.any()):
+        # one pass when every measurement is finite (the usual case); the masks only otherwise
+        nan = None if np.isfinite(zz).all() else np.isnan(zz)
+        if nan is not None and (np.any(np.isinf(zz)) or (self.missing == "error" and nan.any())):
             raise ParameterError(
                 "measurements must be finite"
                 + ("" if self.missing == "predict" else " (use missing='predict' to mask NaN channels)")
@@ -859,7 +860,7 @@ class IMMRunner:
         else:
             self._run_reference(om, zz, mu_out, x_out, nis_out, P_out, lost)
         self.n_samples += T
-        if nan.any():
+        if nan is not None and nan.any():
             self.n_missing += nan.sum(axis=0)
             self.n_predict_only += int(nan.all(axis=1).sum())
         self._warn(before)
@@ -1235,6 +1236,29 @@ def _labels(run: pd.DataFrame, mode_numbers: Sequence[int]) -> NDArray[np.int64]
 # --------------------------------------------------------------------------- results
 
 
+#: Column indexes of the diagnosis tables built so far, by column names (a handful of layouts).
+_COLUMNS: dict[tuple[str, ...], pd.Index] = {}
+
+
+def _frame(data: dict[str, Any], n: int) -> pd.DataFrame:
+    """``pd.DataFrame(data)`` for 1-D columns of length ``n``, built with less per-call overhead.
+
+    The monitor builds one small table per chunk, where the constructor's per-column checks
+    and the column index cost more than the data: the column index is built once per layout
+    and the columns go to pandas' array constructor (same frame: values, dtypes, names, index).
+    """
+    names = tuple(data)
+    cols = _COLUMNS.get(names)
+    if cols is None:
+        if len(_COLUMNS) >= 64:
+            _COLUMNS.clear()
+        cols = _COLUMNS[names] = pd.Index(list(names))
+    make = getattr(pd.DataFrame, "_from_arrays", None)
+    if make is None:  # pragma: no cover - a pandas without the array constructor
+        return pd.DataFrame(data)
+    return make([np.asarray(v) for v in data.values()], columns=cols, index=pd.RangeIndex(n))  # type: ignore[no-any-return]
+
+
 def _array_equal(a: Any, b: Any) -> bool:
     if a is None or b is None:
         return a is b
@@ -1556,13 +1580,20 @@ class DiagnosisResult:
         cols = np.array([idx[int(c)] for c in self.condition[ok]])  # type: ignore[index]
         return float(mu[np.flatnonzero(ok), cols].mean())
 
-    def to_pandas(self) -> pd.DataFrame:
+    def to_pandas(self, extra: Mapping[str, ArrayLike] | None = None) -> pd.DataFrame:
         """The diagnosis table of :data:`ehafdd.schema.DIAGNOSIS_COLUMNS` (names, order and dtypes).
 
         Columns t, mu_<i>, mu_smooth_<i> (i = condition number), est_<state>, with the
         consistency outputs ``var_<state>`` (diagonal of the combined covariance) and
         ``nis_<i>`` (NIS of mode i's filter), then decision, likelihood_lost, with
         labels condition, and with level decisions leakage_level and friction_level.
+
+        Parameters
+        ----------
+        extra : mapping of str to array_like, optional
+            Further columns (one value per sample) appended after those, in their order
+            (the monitor's severity columns): the table is built once, which costs far
+            less than inserting columns into it afterwards.
         """
         data: dict[str, Any] = {"t": self.t}
         for c, col in zip(self.mode_numbers, self.mode_probabilities.T, strict=True):
@@ -1584,7 +1615,12 @@ class DiagnosisResult:
         if self.leakage_level is not None and self.friction_level is not None:
             data["leakage_level"] = self.leakage_level
             data["friction_level"] = self.friction_level
-        return pd.DataFrame(data)
+        if extra:
+            clash = sorted(set(extra) & set(data))
+            if clash:
+                raise ParameterError(f"extra columns {', '.join(clash)} clash with the diagnosis columns")
+            data.update(extra)
+        return _frame(data, self.n_samples)
 
     def true_mode_nis(self) -> NDArray[np.float64]:
         """NIS of the filter of the true condition per sample (NaN where not scored; needs consistency and labels)."""

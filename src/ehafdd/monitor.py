@@ -295,25 +295,25 @@ class ConditionMonitor:
         first = (-self.n_output) % self.decimate
         self.n_output += m
         keep = slice(first, None, self.decimate) if self.decimate > 1 else slice(None)
-        table = res.rows(keep).to_pandas()
+        extra = None
         if self.severity is not None:
             if self.lag:
                 self._held_chunk = chunk.iloc[m:].reset_index(drop=True)
                 chunk = chunk.iloc[:m]
             if m == 0:
                 self.prognosis_events = []
-                for name in SEVERITY_COLUMNS:
-                    table[name] = np.zeros(0)
-                return events, table
-            sev, self.prognosis_events = self.severity.update(
-                chunk["t"].to_numpy(dtype=float),
-                chunk["omega_cmd"].to_numpy(dtype=float),
-                chunk["position_m"].to_numpy(dtype=float),
-                chunk["delta_p_pa"].to_numpy(dtype=float),
-                decision=dec,
-            )
-            for name, values in sev.columns.items():
-                table[name] = values[keep]
+                extra = {name: np.zeros(0) for name in SEVERITY_COLUMNS}
+            else:
+                sev, self.prognosis_events = self.severity.update(
+                    chunk["t"].to_numpy(dtype=float),
+                    chunk["omega_cmd"].to_numpy(dtype=float),
+                    chunk["position_m"].to_numpy(dtype=float),
+                    chunk["delta_p_pa"].to_numpy(dtype=float),
+                    decision=dec,
+                )
+                extra = {name: values[keep] for name, values in sev.columns.items()}
+        # one construction of the table: inserting the severity columns afterwards cost more than the rest
+        table = res.rows(keep).to_pandas(extra)
         return events, table
 
 
