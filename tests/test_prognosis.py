@@ -334,3 +334,26 @@ def test_power_model_learns_the_exponent_and_predicts_the_crossing():
     early = DegradationTracker(s)
     early.update(0.0, 1.0, 0.1)
     assert np.isnan(early.level) and not early.detected
+
+
+def test_default_leakage_settings_tell_the_exponent_on_a_slow_growth():
+    """A cubic open-area growth over 800 s (slower than the growth family), 0.3-point noise.
+
+    With the product's leakage settings the straight line in the area (p = 1) is ruled out 3/4 of
+    the way there and the remaining time is inside the alpha-lambda cone, +-20 % (measured +12 %).
+    The one-step evidence of a loose, forgetful filter cannot tell the exponents apart over seconds:
+    it gave p = 1 the largest weight here and predicted 40 % late."""
+    from ehafdd.degradation import default_prognosis_settings
+
+    s = default_prognosis_settings("leakage")
+    law = s.leak_law
+    k_thr = law.area(50.0)[0]
+    t0, T = 100.0, 800.0
+    tr = DegradationTracker(s)
+    rng = np.random.default_rng(2)
+    for t in np.arange(0.0, t0 + 0.75 * T, 0.5):
+        y = _pct_through_orifice(law, k_thr * max((t - t0) / T, 0.0) ** 3) if t > t0 else 0.0
+        tr.update(float(t), y + 0.3 * rng.standard_normal(), 0.3)
+    w = dict(zip(s.power_exponents, tr.weights, strict=True))
+    assert w[1.0] < 0.01
+    assert tr.predict().remaining_s == pytest.approx(t0 + T - tr.t, rel=0.20)

@@ -85,6 +85,11 @@ LEAKAGE_PROGNOSIS: Mapping[str, Any] = {
     "models": ("power",),
     "power_exponents": (1.0, 2.0, 3.0, 4.0),
     "start_level_fraction": 0.04,
+    # stiff lines in z^(1/p): the exponents are told apart by how straight the growth is in
+    # each coordinate over minutes, not by the last few seconds alone
+    "level_noise": 1e-3,
+    "slope_noise": 1e-5,
+    "evidence_memory_s": 300.0,
 }
 
 
@@ -167,6 +172,9 @@ def default_prognosis_settings(
             models=tuple(lp["models"]),
             power_exponents=tuple(lp["power_exponents"]),
             start_level=float(lp["start_level_fraction"]) * thr,
+            level_noise=float(lp["level_noise"]),
+            slope_noise=float(lp["slope_noise"]),
+            evidence_memory_s=float(lp["evidence_memory_s"]),
         )
     from .severity import FRICTION_REFERENCE_VELOCITY_M_S, SeverityModel
 
