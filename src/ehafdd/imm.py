@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -646,9 +646,11 @@ class IMMRunner:
         (per-channel masking, :func:`ehafdd.filters.base.mask_missing`; every channel
         missing = a prediction-only step).  Counted in :attr:`n_missing` (per channel)
         and :attr:`n_predict_only`.
-    consistency : bool
+    consistency : bool or 'nis'
         Also return the combined covariance and the per-mode NIS from :meth:`process`
         (``DiagnosisResult.covariance`` / ``.nis``); see :meth:`process_measurements_full`.
+        ``'nis'``: the per-mode NIS only (a by-product of the likelihood; the combined
+        covariance, the costly part, is skipped: what the novelty test needs).
         Off by default (the kernels then skip that work).
     hysteresis : float
         Probability margin of the decision rule (:func:`decide`), default 0.1.
@@ -677,7 +679,7 @@ class IMMRunner:
         cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         smoothing_window: int = SMOOTHING_WINDOW,
         missing: Literal["error", "predict"] = "error",
-        consistency: bool = False,
+        consistency: bool | str = False,
         hysteresis: float = DEFAULT_HYSTERESIS,
         hold: int = 0,
         rule: DecisionRule | None = None,
@@ -685,7 +687,10 @@ class IMMRunner:
     ):
         if not isinstance(spec, BankSpec):
             raise ParameterError(f"spec must be a BankSpec, got {type(spec).__name__}")
+        if consistency not in (True, False, "nis"):
+            raise ParameterError(f"consistency must be True, False or 'nis', got {consistency!r}")
         self.consistency = bool(consistency)
+        self._want: bool | str = "nis" if consistency == "nis" else self.consistency
         if missing not in MISSING:
             raise ParameterError(f"missing must be one of {', '.join(MISSING)}, got {missing!r}")
         self.missing = missing
@@ -828,7 +833,7 @@ class IMMRunner:
         return mu, x, P, nis
 
     def _process(
-        self, omega: ArrayLike, z: ArrayLike, want: bool
+        self, omega: ArrayLike, z: ArrayLike, want: bool | str
     ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray[np.bool_]]:
         om = np.ascontiguousarray(np.asarray(omega, dtype=float))
         zz = np.ascontiguousarray(np.asarray(z, dtype=float))
@@ -838,8 +843,9 @@ class IMMRunner:
             raise ParameterError(f"z must have shape ({T}, {m}) for {self.spec.strategy}, got {zz.shape}")
         if not np.all(np.isfinite(om)):
             raise ParameterError("inputs must be finite")
-        nan = np.isnan(zz)
-        if np.any(np.isinf(zz)) or (self.missing == "error" and nan.any()):
+        # one pass when every measurement is finite (the usual case); the masks only otherwise
+        nan = None if np.isfinite(zz).all() else np.isnan(zz)
+        if nan is not None and (np.any(np.isinf(zz)) or (self.missing == "error" and nan.any())):
             raise ParameterError(
                 "measurements must be finite"
                 + ("" if self.missing == "predict" else " (use missing='predict' to mask NaN channels)")
@@ -847,7 +853,7 @@ class IMMRunner:
         mu_out = np.empty((T, self.n_modes))
         x_out = np.empty((T, 4))
         nis_out = np.empty((T, self.n_modes)) if want else self._empty_nis
-        P_out = np.empty((T, 4, 4)) if want else self._empty_cov
+        P_out = np.empty((T, 4, 4)) if want is True else self._empty_cov  # want == 'nis': the NIS only
         lost = np.zeros(T, dtype=bool)
         if T == 0:
             return mu_out, x_out, np.empty((0, 4, 4)), np.empty((0, self.n_modes)), lost
@@ -859,7 +865,7 @@ class IMMRunner:
         else:
             self._run_reference(om, zz, mu_out, x_out, nis_out, P_out, lost)
         self.n_samples += T
-        if nan.any():
+        if nan is not None and nan.any():
             self.n_missing += nan.sum(axis=0)
             self.n_predict_only += int(nan.all(axis=1).sum())
         self._warn(before)
@@ -951,6 +957,7 @@ class IMMRunner:
                 x_out[k] = x
                 if nis_out.shape[0]:
                     nis_out[k] = nis
+                if P_out.shape[0]:
                     P_out[k] = P
                 if _lost(cbar, ll):
                     self.stats[2] += 1
@@ -1114,7 +1121,7 @@ class IMMRunner:
         return self._result(meas, labels, True)
 
     def _result(self, meas: Measurements, labels: NDArray[np.int64] | None, causal: bool) -> DiagnosisResult:
-        mu, x, P, nis, lost = self._process(meas.omega, meas.z(self.spec.kind), self.consistency)
+        mu, x, P, nis, lost = self._process(meas.omega, meas.z(self.spec.kind), self._want)
         smooth = self.smooth(mu)
         dec, dl, df = self.decide_all(smooth, lost, meas.omega)
         rows = {"t": meas.t, "mu": mu, "smooth": smooth, "x": x, "P": P, "nis": nis, "lost": lost, "labels": labels}
@@ -1145,7 +1152,7 @@ class IMMRunner:
             mode_names=tuple(self.spec.params.condition(i).short for i in self.spec.mode_numbers),
             condition=rows["labels"],
             missing=self.missing_counts(),
-            covariance=rows["P"] if self.consistency else None,
+            covariance=rows["P"] if self._want is True else None,
             nis=rows["nis"] if self.consistency else None,
             decision=dec,
             likelihood_lost=rows["lost"],
@@ -1233,6 +1240,29 @@ def _labels(run: pd.DataFrame, mode_numbers: Sequence[int]) -> NDArray[np.int64]
 
 
 # --------------------------------------------------------------------------- results
+
+
+#: Column indexes of the diagnosis tables built so far, by column names (a handful of layouts).
+_COLUMNS: dict[tuple[str, ...], pd.Index] = {}
+
+
+def _frame(data: dict[str, Any], n: int) -> pd.DataFrame:
+    """``pd.DataFrame(data)`` for 1-D columns of length ``n``, built with less per-call overhead.
+
+    The monitor builds one small table per chunk, where the constructor's per-column checks
+    and the column index cost more than the data: the column index is built once per layout
+    and the columns go to pandas' array constructor (same frame: values, dtypes, names, index).
+    """
+    names = tuple(data)
+    cols = _COLUMNS.get(names)
+    if cols is None:
+        if len(_COLUMNS) >= 64:
+            _COLUMNS.clear()
+        cols = _COLUMNS[names] = pd.Index(list(names))
+    make = getattr(pd.DataFrame, "_from_arrays", None)
+    if make is None:  # pragma: no cover - a pandas without the array constructor
+        return pd.DataFrame(data)
+    return make([np.asarray(v) for v in data.values()], columns=cols, index=pd.RangeIndex(n))  # type: ignore[no-any-return]
 
 
 def _array_equal(a: Any, b: Any) -> bool:
@@ -1556,13 +1586,20 @@ class DiagnosisResult:
         cols = np.array([idx[int(c)] for c in self.condition[ok]])  # type: ignore[index]
         return float(mu[np.flatnonzero(ok), cols].mean())
 
-    def to_pandas(self) -> pd.DataFrame:
+    def to_pandas(self, extra: Mapping[str, ArrayLike] | None = None) -> pd.DataFrame:
         """The diagnosis table of :data:`ehafdd.schema.DIAGNOSIS_COLUMNS` (names, order and dtypes).
 
         Columns t, mu_<i>, mu_smooth_<i> (i = condition number), est_<state>, with the
         consistency outputs ``var_<state>`` (diagonal of the combined covariance) and
         ``nis_<i>`` (NIS of mode i's filter), then decision, likelihood_lost, with
         labels condition, and with level decisions leakage_level and friction_level.
+
+        Parameters
+        ----------
+        extra : mapping of str to array_like, optional
+            Further columns (one value per sample) appended after those, in their order
+            (the monitor's severity columns): the table is built once, which costs far
+            less than inserting columns into it afterwards.
         """
         data: dict[str, Any] = {"t": self.t}
         for c, col in zip(self.mode_numbers, self.mode_probabilities.T, strict=True):
@@ -1584,7 +1621,12 @@ class DiagnosisResult:
         if self.leakage_level is not None and self.friction_level is not None:
             data["leakage_level"] = self.leakage_level
             data["friction_level"] = self.friction_level
-        return pd.DataFrame(data)
+        if extra:
+            clash = sorted(set(extra) & set(data))
+            if clash:
+                raise ParameterError(f"extra columns {', '.join(clash)} clash with the diagnosis columns")
+            data.update(extra)
+        return _frame(data, self.n_samples)
 
     def true_mode_nis(self) -> NDArray[np.float64]:
         """NIS of the filter of the true condition per sample (NaN where not scored; needs consistency and labels)."""
@@ -1681,7 +1723,7 @@ def diagnose(
     chunk_size: int = 200_000,
     progress: bool = False,
     missing: Literal["error", "predict"] = "error",
-    consistency: bool = False,
+    consistency: bool | str = False,
     hysteresis: float = DEFAULT_HYSTERESIS,
     hold: int = 0,
     final_window_s: float = FINAL_WINDOW_S,
@@ -1725,9 +1767,10 @@ def diagnose(
         NaN in ``position_m`` / ``delta_p_pa``: rejected, or masked per channel
         (:mod:`ehafdd.measurements` for the derived channels, :class:`IMMRunner`).
         The counts are in ``DiagnosisResult.missing``.
-    consistency : bool
+    consistency : bool or 'nis'
         Also return the combined covariance (T, 4, 4) and the per-mode NIS (T, n)
-        (``DiagnosisResult.covariance`` / ``.nis``, :meth:`IMMRunner.process_measurements_full`).
+        (``DiagnosisResult.covariance`` / ``.nis``, :meth:`IMMRunner.process_measurements_full`);
+        ``'nis'``: the per-mode NIS only (no covariance, at a fraction of the cost).
     hysteresis, hold : float, int
         Decision rule of the first release (:func:`decide`), when ``rule`` is not given.
     final_window_s : float
@@ -1769,7 +1812,7 @@ def diagnose(
     with tqdm(total=T, disable=not progress, unit="sample", desc=spec.strategy, leave=False) as bar:
         for a in range(0, T, max(int(chunk_size), 1)):
             b = min(T, a + int(chunk_size))
-            mu, x, P, nis, lost = runner._process(meas.omega[a:b], z[a:b], consistency)
+            mu, x, P, nis, lost = runner._process(meas.omega[a:b], z[a:b], runner._want)
             mus.append(mu)
             xs.append(x)
             niss.append(nis)
@@ -1792,7 +1835,7 @@ def diagnose(
         mode_names=tuple(p.condition(i).short for i in spec.mode_numbers),
         condition=labels,
         missing=runner.missing_counts(),
-        covariance=np.concatenate(Ps) if consistency else None,
+        covariance=np.concatenate(Ps) if runner._want is True else None,
         nis=np.concatenate(niss) if consistency else None,
         decision=dec,
         likelihood_lost=lost_all,
