@@ -152,3 +152,36 @@ def test_lag_validation():
         decide_samples(np.ones((3, 2)) / 2, state=new_state(0), lag=2)
     assert DecisionRule(confirm_s=0.2, lag_s=0.2).describe() == "200 ms confirmation, fixed lag 200 ms"
     assert DecisionRule(lag_s=0.2).to_dict()["lag_s"] == 0.2
+
+
+def test_scores_report_the_latency_beside_the_delay():
+    from ehafdd.evaluation.scoring import score_run, summarize
+
+    # one change at t = 1.0 s (sample 100, dt = 10 ms); the decision follows 20 samples later
+    t = np.arange(300) * 0.01
+    labels = np.where(t < 1.0, 1, 3)
+    dec = np.where(t < 1.2, 1, 3)
+    p = np.zeros((300, 9))
+    p[np.arange(300), dec - 1] = 1.0
+    lev = (np.zeros(300, np.int64), np.zeros(300, np.int64))
+    s = score_run(scenario="x", kind="steps", seed=0, config="c", t=t, labels=labels, probabilities=p,
+                  mode_numbers=range(1, 10), decisions=dec, level_true=lev, level_decisions=lev,
+                  latency_s=0.15)  # fmt: skip
+    m = summarize([s])
+    assert m["isolation_delay_median_s"] == pytest.approx(0.2)
+    assert m["isolation_latency_median_s"] == pytest.approx(0.35)
+    assert m["detection_latency_median_s"] == pytest.approx(m["detection_delay_median_s"] + 0.15)
+    assert m["decision_latency_s"] == 0.15
+
+
+def test_rule_specs_and_the_fixed_lag_grid():
+    from ehafdd.evaluation.benchmark import named_rules
+    from ehafdd.evaluation.calibrate import FIXED_LAG_GRID, rule_grid
+
+    ((_, r),) = named_rules(["confirm_s=0.15,lag_s=0.15,min_speed_rad_s=5"])
+    assert r == DecisionRule(confirm_s=0.15, lag_s=0.15, min_speed_rad_s=5.0)
+    rules = [rule for _, rule in rule_grid(FIXED_LAG_GRID)]
+    assert len(rules) == 5 * 2 * 2
+    assert {(x.confirm_s, x.lag_s) for x in rules} == {
+        (c, lag) for c in (0.05, 0.1, 0.15, 0.2, 0.3) for lag in (0.0, c)
+    }
