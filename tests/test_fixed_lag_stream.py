@@ -148,3 +148,32 @@ def test_cli_lag_is_stated_and_monitor_equals_diagnose(tmp_path, capsys):
     pd.testing.assert_frame_equal(pd.read_parquet(b), pd.read_parquet(a), check_exact=True)
     assert main(["diagnose", str(src), "--out", str(tmp_path / "c.parquet"), "--lag=-1"]) == 2
     assert "--lag" in capsys.readouterr().err
+
+
+def test_follow_sigterm_flushes_the_held_rows(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    run = _run(n=4000, seed=2)
+    live = tmp_path / "live.csv"
+    live.write_text(run.iloc[:3000].to_csv(index=False, float_format="%.17g"))
+    out = tmp_path / "live.parquet"
+    cmd = [sys.executable, "-m", "ehafdd", "monitor", str(live), "--follow", "--strategy", "imm-ekf", "--r-source",
+           "thesis", "--hold", "0.02", "--lag", "0.02", "--chunk", "1000", "--decimate", "100", "--out", str(out),
+           "--json", "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    assert json.loads(proc.stdout.readline())["sample"] == 0  # the stream is being processed
+    with open(live, "a") as fh:
+        fh.write(run.iloc[3000:].to_csv(index=False, header=False, float_format="%.17g"))
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 0, stderr
+    summary = json.loads(stdout.splitlines()[-1])["summary"]
+    assert summary["stopped"] == "interrupt" and summary["samples"] == 4000
+    df = pd.read_parquet(out)  # the last 0.02 s held for the lag are written too
+    assert len(df) == 40 and summary["output_rows"] == 40
+    np.testing.assert_array_equal(df.t, run.t[:4000:100])
