@@ -614,9 +614,9 @@ def config_key(config: Any) -> dict[str, Any]:
     """The fields of a diagnosis configuration that the novelty thresholds depend on.
 
     The window-mean NIS of the most probable filter depends on the bank (strategy,
-    mixing, parameter set), the measurement path (filtering, causal or zero-phase,
-    cut-off) and R (its source and window); not on the decision rule or the level
-    columns, which act after the probabilities.
+    mixing, parameter set, named and by the digest of its packaged file), the measurement
+    path (filtering, causal or zero-phase, cut-off) and R (its source and window); not on
+    the decision rule or the level columns, which act after the probabilities.
 
     Parameters
     ----------
@@ -630,8 +630,25 @@ def config_key(config: Any) -> dict[str, Any]:
     # every field but the name and what acts after the probabilities (the rule, its latency, the
     # levels): a field added to the configuration later enters the key; left at its default it
     # matches files calibrated before it (_completed), set otherwise it does not
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in config.to_dict().items()
-            if k not in ("name", "rule", "levels", "decision_latency_s") and v is not None}  # fmt: skip
+    out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in config.to_dict().items()
+           if k not in ("name", "rule", "levels", "decision_latency_s") and v is not None}  # fmt: skip
+    # the packaged parameter set by content, not only by name: a re-identified bank changes the NIS
+    out["bank_params_digest"] = _bank_params_digest(str(config.bank_params))
+    return out
+
+
+def _bank_params_digest(name: str) -> str:
+    """First 16 hex digits of the SHA-256 of the packaged parameter file named ``name`` ('' if none)."""
+    import hashlib
+    from importlib import resources
+
+    from .defaults import PLANT_IDENTIFIED_FILE
+
+    files = {"thesis": "thesis.toml", "plant-identified": PLANT_IDENTIFIED_FILE}
+    if name not in files:
+        return ""
+    data = resources.files("ehafdd").joinpath("data", files[name]).read_bytes()
+    return hashlib.sha256(data).hexdigest()[:16]
 
 
 def load_detector_settings(strategy: str, filtered: bool, path: Any = None, config: Any = None) -> DetectorSettings:

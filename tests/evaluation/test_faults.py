@@ -166,6 +166,16 @@ def test_product_settings_are_keyed_to_the_product_configuration(tmp_path):
 
     assert tomllib.loads(path.read_text())["config"] == config_key(PRODUCT)
     assert load_detector_settings(PRODUCT.strategy, True, config=None).novelty is not None  # the diagnose defaults
+    # the packaged bank enters by content: a re-identified plant_identified.toml no longer matches
+    import hashlib
+    from importlib import resources
+
+    data = resources.files("ehafdd").joinpath("data", "plant_identified.toml").read_bytes()
+    assert config_key(PRODUCT)["bank_params_digest"] == hashlib.sha256(data).hexdigest()[:16]
+    assert (
+        config_key(PRODUCT.replace(bank_params="thesis"))["bank_params_digest"]
+        != config_key(PRODUCT)["bank_params_digest"]
+    )
 
 
 def test_steady_mask_of_a_smooth_command_leaves_out_only_steps_and_changes():
