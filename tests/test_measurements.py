@@ -283,3 +283,33 @@ def test_check_run_fast_path_accepts_a_regular_run(rng):
     run.loc[7, "position_m"] = np.nan
     assert _accept_run(run, 1e-4, "error", None) is None
     assert _accept_run(run, 1e-4, "predict", None) is not None
+
+
+@pytest.mark.parametrize("filtered", [False, True])
+@pytest.mark.parametrize(
+    "channels",
+    [None, ("position_m", "delta_p_pa"), ("position_m", "velocity_m_s", "delta_p_pa"),
+     ("position_m", "velocity_m_s", "acceleration_m_s2", "delta_p_pa")],
+)  # fmt: skip
+def test_causal_fast_pass_equals_the_numpy_path(rng, filtered, channels):
+    """The compiled pass over chunks without missing samples gives the NumPy path's bits, state carried."""
+    from ehafdd import measurements as M
+
+    run = _sine_run(rng, n=6000)
+    x = run["position_m"].to_numpy().copy()
+    x[2500:2510] = np.nan  # one chunk with missing samples goes through the NumPy path
+    dp = run["delta_p_pa"].to_numpy()
+    om = run["omega_cmd"].to_numpy()
+    cuts = [0, 1, 7, 1000, 2400, 2600, 4999, 6000]
+    fast = CausalMeasurements(1e-4, filtered, channels=channels)
+    ref = CausalMeasurements(1e-4, filtered, channels=channels)
+    with pytest.MonkeyPatch.context() as mp:
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            got = fast.process(om[a:b], x[a:b], dp[a:b])
+            mp.setattr(M.CausalMeasurements, "_process_fast", lambda *args: None)
+            want = ref.process(om[a:b], x[a:b], dp[a:b])
+            mp.undo()
+            np.testing.assert_array_equal(got.z_ekf, want.z_ekf)
+            np.testing.assert_array_equal(got.z_svsf, want.z_svsf)
+            np.testing.assert_array_equal(got.t, want.t)
+    np.testing.assert_array_equal(fast._last, ref._last)

@@ -643,10 +643,13 @@ class CausalMeasurements:
         if n == 0:
             e = np.empty((0, 2))
             return Measurements(tt, om, e, np.empty((0, 4)), self.filtered, self.cutoff_hz)
-        mx = np.isnan(x)
-        mp = np.isnan(dp)
         if self._last is None:
             self._last = np.array([x[0], x[0], 0.0, 0.0])  # NaN where the first sample is missing
+        fast = self._process_fast(om, x, dp, tt)
+        if fast is not None:
+            return fast
+        mx = np.isnan(x)
+        mp = np.isnan(dp)
         x_raw = x
         dp_raw = dp
         x_f = self._filter(0, x, mx) if self._need_xf else np.full(n, np.nan)
@@ -683,6 +686,122 @@ class CausalMeasurements:
             filtered=self.filtered,
             cutoff_hz=self.cutoff_hz,
         )
+
+
+    def _process_fast(self, om: NDArray, x: NDArray, dp: NDArray, tt: NDArray) -> Measurements | None:
+        """:meth:`process` of a chunk without missing samples in one compiled pass (None: use the NumPy path).
+
+        The same operations in the same order as the NumPy path (the second-order sections
+        of :func:`scipy.signal.sosfilt`, then the backward differences), so the same bits;
+        tested against it.
+        """
+        global _CAUSAL
+        if _CAUSAL is None:
+            import numba
+
+            _CAUSAL = numba.njit(cache=True)(_causal_pass_py)
+        n = x.shape[0]
+        if np.isnan(x).any() or np.isnan(dp).any():
+            return None
+        for c, y, need in ((0, x, self._need_xf), (1, dp, self._need_dpf)):
+            if need and self._zi[c] is None:  # the filter starts at the steady state of the first sample
+                self._zi[c] = _sig.sosfilt_zi(self._sos) * y[0]
+        assert self._last is not None
+        z_ekf = np.empty((n, 2))
+        z_svsf = np.empty((n, 4)) if self._need_v else np.empty((0, 4))
+        empty = np.empty((0, 2))
+        _CAUSAL(x, dp, self._sos, self._zi[0] if self._need_xf else empty, self._zi[1] if self._need_dpf else empty,
+                self._last, self.sample_time, self._need_xf, self._need_dpf, self._need_v, self.filtered, z_ekf,
+                z_svsf)  # fmt: skip
+        if self._need_xf:
+            self._hold[0] = x[-1]
+        if self._need_dpf:
+            self._hold[1] = dp[-1]
+        self.n_samples += n
+        return Measurements(
+            t=tt,
+            omega=om,
+            z_ekf=z_ekf,
+            z_svsf=z_svsf if self._need_v else np.broadcast_to(np.nan, (n, 4)),
+            filtered=self.filtered,
+            cutoff_hz=self.cutoff_hz,
+        )
+
+
+def _causal_pass_py(
+    x: NDArray, dp: NDArray, sos: NDArray, zx: NDArray, zd: NDArray, last: NDArray, h: float, need_xf: bool,
+    need_dpf: bool, need_v: bool, filtered: bool, z_ekf: NDArray, z_svsf: NDArray,
+) -> None:  # pragma: no cover - compiled by numba; the NumPy path of CausalMeasurements.process is the reference  # fmt: skip
+    """The causal measurements of a chunk without missing samples (:meth:`CausalMeasurements._process_fast`).
+
+    Per sample: the low-pass of position (``zx``) and dP (``zd``) as cascaded second-order
+    sections in transposed direct form II (the recursion of :func:`scipy.signal.sosfilt`,
+    states updated in place), the backward differences of the raw and the filtered
+    position, and the rows of ``z_ekf`` / ``z_svsf``; ``last`` ([x_raw, x_f, v_raw, v_f]
+    of the previous sample) is carried in place.
+    """
+    n = x.shape[0]
+    ns = sos.shape[0]
+    l0 = last[0]
+    l1 = last[1]
+    l3 = last[3]
+    xf = np.nan
+    vr = np.nan
+    vf = np.nan
+    for i in range(n):
+        xi = x[i]
+        pi = dp[i]
+        xf = np.nan
+        pf = np.nan
+        if need_xf:
+            c = xi
+            for s in range(ns):
+                y = sos[s, 0] * c + zx[s, 0]
+                zx[s, 0] = sos[s, 1] * c - sos[s, 4] * y + zx[s, 1]
+                zx[s, 1] = sos[s, 2] * c - sos[s, 5] * y
+                c = y
+            xf = c
+        if need_dpf:
+            c = pi
+            for s in range(ns):
+                y = sos[s, 0] * c + zd[s, 0]
+                zd[s, 0] = sos[s, 1] * c - sos[s, 4] * y + zd[s, 1]
+                zd[s, 1] = sos[s, 2] * c - sos[s, 5] * y
+                c = y
+            pf = c
+        vr = np.nan
+        if need_v:
+            vr = (xi - l0) / h
+            l0 = xi
+        vf = np.nan
+        af = np.nan
+        if need_xf:
+            vf = (xf - l1) / h
+            af = (vf - l3) / h
+            l1 = xf
+            l3 = vf
+        if filtered:
+            xp = xf
+            v = vf
+            p = pf
+        else:
+            xp = xi
+            v = vr
+            p = pi
+        z_ekf[i, 0] = xp
+        z_ekf[i, 1] = p
+        if need_v:
+            z_svsf[i, 0] = xp
+            z_svsf[i, 1] = v
+            z_svsf[i, 2] = af
+            z_svsf[i, 3] = p
+    last[0] = x[n - 1]
+    last[1] = xf
+    last[2] = vr
+    last[3] = vf
+
+
+_CAUSAL: Any = None
 
 
 #: Samples at the start of causal measurements whose backward differences see the
