@@ -280,3 +280,41 @@ def test_reopen_speeds_up_a_step(params):
     j = k + 400  # 40 ms after the step
     assert abs(with_[j] - 8e-11) < 0.2 * abs(without[j] - 8e-11)
     assert abs(with_[-1] - 8e-11) < 2e-12
+
+
+def _level_changes_by_definition(decision, params, previous):
+    """level_changes as its docstring states it, sample by sample (the test's reference)."""
+    from ehafdd.severity import REOPEN_FRICTION, REOPEN_LEAKAGE
+
+    volts = {c.number: params.condition(c.number).valve_volts for c in params.conditions}
+    held = previous
+    mask = []
+    for d in (int(v) for v in decision):
+        m = 0
+        if d in volts:
+            if held in volts and held != d:
+                a, b = volts[held], volts[d]
+                m = (REOPEN_LEAKAGE if a[0] != b[0] else 0) | (REOPEN_FRICTION if a[1] != b[1] else 0)
+            held = d
+        mask.append(m)
+    last = held if held in volts else previous
+    return np.array(mask, dtype=np.int8), last
+
+
+def test_level_changes_follows_its_definition():
+    from ehafdd.params import default_params
+    from ehafdd.severity import level_changes
+
+    p = default_params()
+    rng = np.random.default_rng(3)
+    codes = [-1, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, -(2**62)]
+    seen_change = 0
+    for _ in range(400):
+        d = np.repeat(rng.choice(codes, size=int(rng.integers(0, 25))), int(rng.integers(1, 4)))
+        prev = [None, 1, 5, 9][int(rng.integers(0, 4))]
+        mask, last = level_changes(d, p, prev)
+        ref_mask, ref_last = _level_changes_by_definition(d, p, prev)
+        np.testing.assert_array_equal(mask, ref_mask)
+        assert mask.dtype == np.int8 and last == ref_last
+        seen_change += int(mask.any())
+    assert seen_change > 100

@@ -1109,23 +1109,67 @@ def level_changes(
         Last valid decision (pass as ``previous`` with the next chunk).
     """
     p = default_params() if params is None else params
-    d = np.asarray(decision).ravel().astype(np.int64)
-    numbers = np.array([c.number for c in p.conditions], dtype=np.int64)
-    volts = np.array([p.condition(int(n)).valve_volts for n in numbers], dtype=float)
-    valid = np.isin(d, numbers)
-    idx = np.maximum.accumulate(np.where(valid, np.arange(d.size), -1)) if d.size else np.empty(0, np.int64)
+    d = np.ascontiguousarray(np.asarray(decision).ravel().astype(np.int64))
+    lo, valid, leak_v, fric_v = _level_table(p)
     prev_code = -1 if previous is None else int(previous)
-    held = np.where(idx >= 0, d[np.maximum(idx, 0)], prev_code)
-    before = np.concatenate([[prev_code], held[:-1]]) if d.size else held
-    changed = valid & (before != held) & np.isin(before, numbers)
     mask = np.zeros(d.size, dtype=np.int8)
-    if changed.any():
-        lut = {int(n): v for n, v in zip(numbers, volts, strict=True)}
-        for k in np.flatnonzero(changed):
-            a, b = lut[int(before[k])], lut[int(held[k])]
-            mask[k] = (REOPEN_LEAKAGE if a[0] != b[0] else 0) | (REOPEN_FRICTION if a[1] != b[1] else 0)
-    last = int(held[-1]) if d.size and held[-1] in numbers else (None if previous is None else int(previous))
+    held = int(_level_scan(d, lo, valid, leak_v, fric_v, prev_code, mask))
+    k = held - lo
+    last = held if d.size and 0 <= k < valid.size and valid[k] else (None if previous is None else int(previous))
     return mask, last
+
+
+#: Condition tables of :func:`level_changes` by parameter set (the set is kept alive with them).
+_LEVEL_TABLES: dict[int, tuple[Any, tuple[int, NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]]] = {}
+
+
+def _level_table(p: EHAParams) -> tuple[int, NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
+    """Lookup tables over condition numbers lo..hi: valid, leakage and friction valve settings."""
+    hit = _LEVEL_TABLES.get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit[1]
+    numbers = [int(c.number) for c in p.conditions]
+    lo, hi = min(numbers), max(numbers)
+    valid = np.zeros(hi - lo + 1, dtype=np.bool_)
+    leak_v = np.zeros(hi - lo + 1)
+    fric_v = np.zeros(hi - lo + 1)
+    for n in numbers:
+        v = p.condition(n).valve_volts
+        valid[n - lo] = True
+        leak_v[n - lo] = float(v[0])
+        fric_v[n - lo] = float(v[1])
+    if len(_LEVEL_TABLES) >= 16:
+        _LEVEL_TABLES.clear()
+    out = (lo, valid, leak_v, fric_v)
+    _LEVEL_TABLES[id(p)] = (p, out)
+    return out
+
+
+def _level_scan_py(
+    d: NDArray, lo: int, valid: NDArray, leak_v: NDArray, fric_v: NDArray, prev_code: int, mask: NDArray
+) -> int:  # pragma: no cover - compiled by numba
+    """One pass of :func:`level_changes`: holds the last valid decision, marks the level changes in ``mask``.
+
+    Returns the decision held after the last sample (``prev_code`` when none was valid).
+    """
+    held = prev_code
+    n_tab = valid.shape[0]
+    for k in range(d.shape[0]):
+        v = d[k] - lo
+        if 0 <= v < n_tab and valid[v]:
+            b = held - lo
+            if d[k] != held and 0 <= b < n_tab and valid[b]:
+                m = 0
+                if leak_v[b] != leak_v[v]:
+                    m |= REOPEN_LEAKAGE
+                if fric_v[b] != fric_v[v]:
+                    m |= REOPEN_FRICTION
+                mask[k] = m
+            held = d[k]
+    return held
+
+
+_level_scan = numba.njit(cache=True)(_level_scan_py)
 
 
 def estimate_severity(
