@@ -71,6 +71,12 @@ def test_run_benchmark_schema_and_positive_numbers():
         assert v["pipeline_severity_over_product_kernel_cpu"] == pytest.approx(
             v["pipeline_severity_cpu_us_per_step"] / v["product_kernel_cpu_us_per_step"]
         )
+        assert v["pipeline_isolation_over_product_kernel_cpu"] == pytest.approx(
+            v["pipeline_isolation_cpu_us_per_step"] / v["product_kernel_cpu_us_per_step"]
+        )
+    # novelty thresholds are packaged for the product strategy: its row is timed
+    nov = d["strategies"]["imm-svsf-vbl"]["pipeline_novelty_over_product_kernel_cpu"]
+    assert nov > 0 and math.isfinite(nov)
     assert d["filterpy_us_per_step"] > 0
     assert d["speedup_vs_filterpy"] == pytest.approx(
         d["filterpy_us_per_step"] / d["strategies"]["imm-ekf"]["fast_us_per_step"]
@@ -79,6 +85,7 @@ def test_run_benchmark_schema_and_positive_numbers():
     json.dumps(d)  # JSON-serialisable as it is
     table = res.table()
     assert "imm-svsf-vbl" in table and "filterpy" in table and "pipe+sev" in table and "prod.kern" in table
+    assert "pipe+nov" in table and "pipe+iso" in table
     df = res.to_pandas()
     assert list(df["strategy"]) == list(strategy_names())
 

@@ -44,8 +44,12 @@ Definitions
   the glue around the kernel (validation, measurements, smoothing, decisions, the table).
   ``pipeline_over_product_kernel`` = pipeline / product-kernel time; the rule: **a feature
   may be on by default only while this ratio stays within** :data:`PIPELINE_BUDGET`
-  **(1.2, i.e. 20 %)**.  ``pipeline_over_kernel`` is the ratio to the interacting kernel
-  row (it also holds the difference between the two banks).
+  **(1.2, i.e. 20 %)**, read in CPU time (``pipeline_over_product_kernel_cpu``; on a shared
+  machine wall time also counts other processes; the table flags a row over it).
+  ``pipeline_over_kernel`` is the ratio to the interacting kernel row (it also holds the
+  difference between the two banks).
+* ``pipeline_novelty_*`` / ``pipeline_isolation_*``: the pipeline with ``--novelty`` /
+  ``--sensor-check`` (the packaged settings), under the same rule.
 * ``severity_us_per_step`` (the *severity row*): the streaming severity estimator and
   prognosis (:class:`ehafdd.degradation.SeverityMonitor`) alone on the same data, in the
   same rounds; ``pipeline_severity_us_per_step``: the pipeline with ``--severity``, and
@@ -96,6 +100,7 @@ __all__ = [
     "time_severity",
     "time_pipeline_severity",
     "product_kernel_inputs",
+    "novelty_available",
     "bench_run",
     "FilterpyIMM",
     "time_filterpy",
@@ -297,6 +302,20 @@ def time_pipeline(
         return np.concatenate([f["decision"].to_numpy(dtype=float) for f in frames])
 
     return _timed(go)
+
+
+def novelty_available(strategy: str) -> bool:
+    """Whether novelty thresholds are packaged for the product configuration with ``strategy``.
+
+    Parameters
+    ----------
+    strategy : str
+    """
+    from .defaults import PRODUCT
+    from .novelty import load_detector_settings
+
+    cfg = PRODUCT.replace(strategy=strategy)
+    return load_detector_settings(cfg.strategy, cfg.filtered, config=cfg).novelty is not None
 
 
 def product_kernel_inputs(
@@ -571,6 +590,15 @@ class StrategyTiming:
     pipeline_severity_over_product_kernel, pipeline_severity_over_product_kernel_cpu : float
         Pipeline-with-severity / product-kernel time (wall, CPU): severity may be on by default
         only while this stays <= :data:`PIPELINE_BUDGET`.
+    pipeline_novelty_us_per_step, pipeline_novelty_cpu_us_per_step : float
+        The pipeline with the novelty test on (``--novelty``; NaN where no thresholds are
+        packaged for the strategy) [us per sample].
+    pipeline_novelty_over_product_kernel, pipeline_novelty_over_product_kernel_cpu : float
+        Its ratio to the product kernel (wall, CPU), under the same rule.
+    pipeline_isolation_us_per_step, pipeline_isolation_cpu_us_per_step : float
+        The pipeline with the sensor-fault tests on (``--sensor-check``) [us per sample].
+    pipeline_isolation_over_product_kernel, pipeline_isolation_over_product_kernel_cpu : float
+        Its ratio to the product kernel (wall, CPU), under the same rule.
     """
 
     strategy: str
@@ -603,6 +631,14 @@ class StrategyTiming:
     pipeline_over_product_kernel_cpu: float = float("nan")
     pipeline_severity_over_product_kernel: float = float("nan")
     pipeline_severity_over_product_kernel_cpu: float = float("nan")
+    pipeline_novelty_us_per_step: float = float("nan")
+    pipeline_novelty_cpu_us_per_step: float = float("nan")
+    pipeline_novelty_over_product_kernel: float = float("nan")
+    pipeline_novelty_over_product_kernel_cpu: float = float("nan")
+    pipeline_isolation_us_per_step: float = float("nan")
+    pipeline_isolation_cpu_us_per_step: float = float("nan")
+    pipeline_isolation_over_product_kernel: float = float("nan")
+    pipeline_isolation_over_product_kernel_cpu: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -695,10 +731,10 @@ class BenchResult:
         ]
 
         def row(label: str, name: str, us: float, cpu: float, v: StrategyTiming, rule: bool) -> str:
-            over = us / v.product_kernel_us_per_step
+            over = cpu / v.product_kernel_cpu_us_per_step  # the rule in CPU time (wall time counts other load)
             flag = "  OVER BUDGET" if rule and over > PIPELINE_BUDGET else ""
             return (f"{name:<14}{label:<10}{us:>10.2f}{self.sample_time_s / (us * 1e-6):>10.1f}{cpu:>10.2f}"
-                    f"{us / v.fast_us_per_step:>9.2f}{over:>9.2f}{cpu / v.product_kernel_cpu_us_per_step:>11.2f}{flag}")  # fmt: skip
+                    f"{us / v.fast_us_per_step:>9.2f}{us / v.product_kernel_us_per_step:>9.2f}{over:>11.2f}{flag}")  # fmt: skip
 
         for name, v in self.strategies.items():
             lines.append(row("kernel", name, v.fast_us_per_step, v.fast_cpu_us_per_step, v, False))
@@ -709,13 +745,19 @@ class BenchResult:
                 lines.append(row("severity", "", v.severity_us_per_step, v.severity_cpu_us_per_step, v, False))
                 lines.append(row("pipe+sev", "", v.pipeline_severity_us_per_step, v.pipeline_severity_cpu_us_per_step,
                                  v, True))  # fmt: skip
+            if np.isfinite(v.pipeline_novelty_us_per_step):
+                lines.append(row("pipe+nov", "", v.pipeline_novelty_us_per_step, v.pipeline_novelty_cpu_us_per_step,
+                                 v, True))  # fmt: skip
+            if np.isfinite(v.pipeline_isolation_us_per_step):
+                lines.append(row("pipe+iso", "", v.pipeline_isolation_us_per_step,
+                                 v.pipeline_isolation_cpu_us_per_step, v, True))  # fmt: skip
         lines += [
             "kernel = the interacting bank on unfiltered measurements (the thesis IMM; the speed floors); "
             "prod.kern = the kernel of the bank the pipeline runs (the product's bank kind, parameters, R and causal "
             "measurements, built beforehand)",
             f"pipeline = the default diagnosis end to end (monitor defaults: chunks of {PIPELINE_CHUNK}, every "
             f"{PIPELINE_DECIMATE}th row kept; no file I/O); a feature may be on by default only while "
-            f"pipeline/prod.kern <= {PIPELINE_BUDGET:g}",
+            f"pipeline/prod.kern <= {PIPELINE_BUDGET:g} in CPU time (flagged OVER BUDGET)",
         ]
         if any(np.isfinite(v.severity_us_per_step) for v in self.strategies.values()):
             lines.append(
@@ -723,6 +765,8 @@ class BenchResult:
                 "--severity (severity may be on by default only while pipe+sev/prod.kern <= "
                 f"{PIPELINE_BUDGET:g})"
             )
+        if any(np.isfinite(v.pipeline_isolation_us_per_step) for v in self.strategies.values()):
+            lines.append("pipe+nov / pipe+iso = the pipeline with --novelty / --sensor-check (same rule)")
         lines.append("")
         if self.filterpy_us_per_step is not None:
             fp = self.filterpy_us_per_step
@@ -755,6 +799,7 @@ def run_benchmark(
     params: Any = None,
     progress: Callable[[str], None] | None = None,
     severity: bool = True,
+    checks: bool = True,
 ) -> BenchResult:
     """Time every strategy's reference and fast path, and the filterpy IMM, on the same data.
 
@@ -781,6 +826,9 @@ def run_benchmark(
     severity : bool
         Also time the severity row and the pipeline with severity on, interleaved in the
         same rounds.
+    checks : bool
+        Also time the pipeline with the novelty test (where thresholds are packaged for the
+        strategy) and with the sensor-fault tests, in the same rounds.
 
     Returns
     -------
@@ -833,6 +881,7 @@ def run_benchmark(
     # the product kernel rows: the bank each pipeline runs, on its causal measurements (set-up, not timed)
     say("setting up the product banks and their measurements")
     prod = {st: product_kernel_inputs(st, run, params) for st in specs}
+    has_nov = {st: checks and novelty_available(st) for st in specs}
     say(f"first calls of {len(fast_names)} fast paths (numba compiles or loads its cache)")
     for st in fast_names:
         first[st] = time_fast(specs.get(st, specs_fp), om, zs[st])
@@ -841,6 +890,11 @@ def run_benchmark(
             time_pipeline(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], params)  # compile / load the caches
             if severity:
                 time_pipeline_severity(st, run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)], params)
+            if checks:
+                head = run.iloc[: min(len(run), 3 * PIPELINE_CHUNK)]
+                time_pipeline(st, head, params, sensor_check=True)
+                if has_nov[st]:
+                    time_pipeline(st, head, params, novelty=True)
     for rnd in range(int(repeats)):
         say(f"round {rnd + 1}/{repeats}: fast path and pipeline {T} steps x {len(fast_names)}"
             + (f", reference {nref} steps" + (f", filterpy {nfp} steps" if use_fp else "")
@@ -852,6 +906,10 @@ def run_benchmark(
                 keep("pipe:" + st, time_pipeline(st, run, params), T)
                 if severity:
                     keep("pipesev:" + st, time_pipeline_severity(st, run, params), T)
+                if checks:
+                    keep("pipeiso:" + st, time_pipeline(st, run, params, sensor_check=True), T)
+                    if has_nov[st]:
+                        keep("pipenov:" + st, time_pipeline(st, run, params, novelty=True), T)
             if rnd < slow_repeats and st in specs:
                 keep("ref:" + st, time_reference(specs[st], om[:nref], zs[st][:nref]), nref)
         if severity:
@@ -900,6 +958,14 @@ def run_benchmark(
                 pipeline_severity_over_product_kernel=ps[0] / best["prod:" + st][0],
                 pipeline_severity_over_product_kernel_cpu=ps[1] / best["prod:" + st][1],
             )
+        for feat in ("novelty", "isolation"):
+            key = f"pipe{feat[:3]}:{st}"
+            if key in best:
+                b, pk = best[key], best["prod:" + st]
+                out[st] = dataclasses.replace(out[st], **{
+                    f"pipeline_{feat}_us_per_step": b[0] * 1e6, f"pipeline_{feat}_cpu_us_per_step": b[1] * 1e6,
+                    f"pipeline_{feat}_over_product_kernel": b[0] / pk[0],
+                    f"pipeline_{feat}_over_product_kernel_cpu": b[1] / pk[1]})  # fmt: skip
     fp_us = fp_cpu = fp_speed = fp_diff = fp_exact = None
     if use_fp:
         assert specs_fp is not None

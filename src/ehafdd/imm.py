@@ -1262,7 +1262,8 @@ def _frame(data: dict[str, Any], n: int) -> pd.DataFrame:
     make = getattr(pd.DataFrame, "_from_arrays", None)
     if make is None:  # pragma: no cover - a pandas without the array constructor
         return pd.DataFrame(data)
-    return make([np.asarray(v) for v in data.values()], columns=cols, index=pd.RangeIndex(n))  # type: ignore[no-any-return]
+    arrays = [v if isinstance(v, pd.api.extensions.ExtensionArray) else np.asarray(v) for v in data.values()]
+    return make(arrays, columns=cols, index=pd.RangeIndex(n))  # type: ignore[no-any-return]
 
 
 def _array_equal(a: Any, b: Any) -> bool:

@@ -687,7 +687,6 @@ class CausalMeasurements:
             cutoff_hz=self.cutoff_hz,
         )
 
-
     def _process_fast(self, om: NDArray, x: NDArray, dp: NDArray, tt: NDArray) -> Measurements | None:
         """:meth:`process` of a chunk without missing samples in one compiled pass (None: use the NumPy path).
 

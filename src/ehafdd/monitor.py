@@ -530,8 +530,6 @@ class ConditionMonitor:
                 extra.update({name: values[keep] for name, values in sev.columns.items()})
         # one construction of the table: inserting the severity columns afterwards cost more than the rest
         table = res.rows(keep).to_pandas(extra or None)
-        if names is not None:
-            table["sensor_fault"] = table["sensor_fault"].astype("string")  # in place: the column keeps its position
         return events, table
 
 
