@@ -962,10 +962,11 @@ def run_benchmark(
             key = f"pipe{feat[:3]}:{st}"
             if key in best:
                 b, pk = best[key], best["prod:" + st]
-                out[st] = dataclasses.replace(out[st], **{
+                fields: dict[str, Any] = {
                     f"pipeline_{feat}_us_per_step": b[0] * 1e6, f"pipeline_{feat}_cpu_us_per_step": b[1] * 1e6,
                     f"pipeline_{feat}_over_product_kernel": b[0] / pk[0],
-                    f"pipeline_{feat}_over_product_kernel_cpu": b[1] / pk[1]})  # fmt: skip
+                    f"pipeline_{feat}_over_product_kernel_cpu": b[1] / pk[1]}  # fmt: skip
+                out[st] = dataclasses.replace(out[st], **fields)
     fp_us = fp_cpu = fp_speed = fp_diff = fp_exact = None
     if use_fp:
         assert specs_fp is not None
