@@ -40,7 +40,7 @@ MAX_SAMPLES_CONSISTENCY = 600_000
 #: What the novelty test costs (measured by ``ehafdd bench``; the reason it is off by default).
 NOVELTY_COST = (
     "with its product calibration it rarely fires where the sensor checks do not, see docs/sensor-faults.md; "
-    "it costs about 9 %% more time"
+    "it costs about 10 %% more time"
 )
 
 EXAMPLES = """\

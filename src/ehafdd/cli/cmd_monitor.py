@@ -114,7 +114,7 @@ def register(sub: Any) -> None:
                    help="the windowed-NIS novelty test, as diagnose --novelty: decision -1 and levels -1 where no "
                    "condition of the bank fits; 'unknown condition from t=...' and its end are printed, counts in the "
                    "summary (default off: with its product calibration it rarely fires where the sensor checks do "
-                   "not, see docs/sensor-faults.md; it costs about 9 %% more time)")  # fmt: skip
+                   "not, see docs/sensor-faults.md; it costs about 10 %% more time)")  # fmt: skip
     p.add_argument("--sensor-check", action=argparse.BooleanOptionalAction, default=False,
                    help="the sensor-fault tests, as diagnose --sensor-check: a sensor_fault column, decision -1 where "
                    "a sensor is named (with --missing predict its samples are dropped instead); 'sensor delta_p: ... "
