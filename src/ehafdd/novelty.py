@@ -614,7 +614,7 @@ def config_key(config: Any) -> dict[str, Any]:
     """The fields of a diagnosis configuration that the novelty thresholds depend on.
 
     The window-mean NIS of the most probable filter depends on the bank (strategy,
-    mixing, parameter set, named and by the digest of its packaged file), the measurement
+    mixing, parameter set, named and by a digest of its values), the measurement
     path (filtering, causal or zero-phase, cut-off) and R (its source and window); not on
     the decision rule or the level columns, which act after the probabilities.
 
@@ -633,22 +633,22 @@ def config_key(config: Any) -> dict[str, Any]:
     out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in config.to_dict().items()
            if k not in ("name", "rule", "levels", "decision_latency_s") and v is not None}  # fmt: skip
     # the packaged parameter set by content, not only by name: a re-identified bank changes the NIS
-    out["bank_params_digest"] = _bank_params_digest(str(config.bank_params))
+    out["bank_params_digest"] = _bank_params_digest(config)
     return out
 
 
-def _bank_params_digest(name: str) -> str:
-    """First 16 hex digits of the SHA-256 of the packaged parameter file named ``name`` ('' if none)."""
+def _bank_params_digest(config: Any) -> str:
+    """First 16 hex digits of the SHA-256 of the configuration's packaged bank parameters (their TOML text)."""
     import hashlib
-    from importlib import resources
 
-    from .defaults import PLANT_IDENTIFIED_FILE
+    from .defaults import bank_parameters
+    from .params import params_to_toml
 
-    files = {"thesis": "thesis.toml", "plant-identified": PLANT_IDENTIFIED_FILE}
-    if name not in files:
+    try:
+        text = params_to_toml(bank_parameters(config))
+    except Exception:  # noqa: BLE001 - a parameter set the package cannot build has no digest
         return ""
-    data = resources.files("ehafdd").joinpath("data", files[name]).read_bytes()
-    return hashlib.sha256(data).hexdigest()[:16]
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 def load_detector_settings(strategy: str, filtered: bool, path: Any = None, config: Any = None) -> DetectorSettings:

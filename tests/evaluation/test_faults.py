@@ -166,12 +166,14 @@ def test_product_settings_are_keyed_to_the_product_configuration(tmp_path):
 
     assert tomllib.loads(path.read_text())["config"] == config_key(PRODUCT)
     assert load_detector_settings(PRODUCT.strategy, True, config=None).novelty is not None  # the diagnose defaults
-    # the packaged bank enters by content: a re-identified plant_identified.toml no longer matches
+    # the packaged bank enters by its values: a re-identified bank no longer matches
     import hashlib
-    from importlib import resources
 
-    data = resources.files("ehafdd").joinpath("data", "plant_identified.toml").read_bytes()
-    assert config_key(PRODUCT)["bank_params_digest"] == hashlib.sha256(data).hexdigest()[:16]
+    from ehafdd.defaults import bank_parameters
+    from ehafdd.params import params_to_toml
+
+    text = params_to_toml(bank_parameters(PRODUCT))
+    assert config_key(PRODUCT)["bank_params_digest"] == hashlib.sha256(text.encode()).hexdigest()[:16]
     assert (
         config_key(PRODUCT.replace(bank_params="thesis"))["bank_params_digest"]
         != config_key(PRODUCT)["bank_params_digest"]
