@@ -57,11 +57,17 @@ def test_config_validation_and_replace():
 
 
 def test_packaged_bank_regenerates_from_the_plant(tmp_path, capsys):
-    """The shipped plant-identified bank is what `ehafdd calibrate --bank-params` writes (rtol 1e-9)."""
+    """The shipped eq. 6-5 plant-identified bank is what `ehafdd calibrate --bank-params` writes (rtol 1e-9).
+
+    (The product's orifice-law bank has the same test in tests/test_leakage_law.py.)
+    """
+    import dataclasses
+
     out = tmp_path / "bank.toml"
     assert main(["calibrate", "--bank-params", str(out)]) == 0
     capsys.readouterr()
-    new, shipped = load_params(out), bank_parameters(PRODUCT)
+    new = load_params(out)
+    shipped = bank_parameters(dataclasses.replace(PRODUCT, bank_params="plant-identified"))
     for name, lvl in shipped.leakage.items():
         np.testing.assert_allclose([new.leakage[name].coefficient, new.leakage[name].offset],
                                    [lvl.coefficient, lvl.offset], rtol=1e-9)  # fmt: skip

@@ -146,7 +146,7 @@ def test_cli_product_monitor_equals_cli_product_diagnose(tmp_path, capsys):
     opts = ["--r-window", "0.25"]  # a window inside this short log; chunks of 333 end mid-window
     assert main(["diagnose", str(src), "--out", str(a), "--json", *opts]) == 0
     js = json.loads(capsys.readouterr().out)
-    assert js["config"]["bank_params"] == "plant-identified" and js["config"]["r_source"] == "data"
+    assert js["config"]["bank_params"] == "plant-identified-orifice" and js["config"]["r_source"] == "data"
     assert main(["monitor", str(src), "--chunk", "333", "--decimate", "1", "--out", str(b), "--json", *opts]) == 0
     summary = json.loads(capsys.readouterr().out.splitlines()[-1])["summary"]
     assert summary["config"]["r_diag"] == js["config"]["r_diag"]

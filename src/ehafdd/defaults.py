@@ -71,6 +71,7 @@ __all__ = [
     "BANKS",
     "BANK_PARAMS",
     "PLANT_IDENTIFIED_FILE",
+    "PLANT_IDENTIFIED_ORIFICE_FILE",
     "bank_parameters",
     "noise_from_data",
     "noise_from_file",
@@ -90,9 +91,14 @@ R_SEARCH_S = 10.0
 BANKS = ("interacting", "independent")
 #: Packaged bank parameter sets: the printed thesis values, or the same with the leakage and
 #: friction laws identified on the plant over 15-150 rad/s.
-BANK_PARAMS = ("thesis", "plant-identified")
-#: Packaged file of the plant-identified bank (``ehafdd calibrate --bank-params FILE`` rewrites it).
+BANK_PARAMS = ("thesis", "plant-identified", "plant-identified-orifice")
+#: Packaged file of the plant-identified bank with the leakage law of eq. 6-5 (``ehafdd calibrate
+#: --bank-params FILE`` rewrites it).
 PLANT_IDENTIFIED_FILE = "plant_identified.toml"
+#: Packaged file of the plant-identified bank with the laminar + orifice leakage law (the product
+#: bank; ``ehafdd calibrate --bank-params FILE --leakage-law orifice`` rewrites it).
+PLANT_IDENTIFIED_ORIFICE_FILE = "plant_identified_orifice.toml"
+_PACKAGED_FILES = {"plant-identified": PLANT_IDENTIFIED_FILE, "plant-identified-orifice": PLANT_IDENTIFIED_ORIFICE_FILE}
 
 
 @dataclass(frozen=True)
@@ -217,7 +223,7 @@ class DiagnosisConfig:
         most ``r_window_s`` and at least half of it long, starting within the first
         :data:`R_SEARCH_S` seconds (:func:`ehafdd.measurements.steady_noise_window`); the
         plain head when no stretch qualifies.
-    bank_params : {'thesis', 'plant-identified'}
+    bank_params : {'thesis', 'plant-identified', 'plant-identified-orifice'}
         Packaged parameter set of the bank (``--params FILE`` replaces it).
     rule : DecisionRule
     levels : bool
@@ -358,7 +364,7 @@ PRODUCT = DiagnosisConfig(
     r_window_s=1.0,
     r_segment_s=None,
     r_detrend=True,
-    bank_params="plant-identified",
+    bank_params="plant-identified-orifice",
     rule=DecisionRule(confirm_s=0.15, min_speed_rad_s=5.0, lag_s=0.15),
     levels=True,
 )
@@ -388,8 +394,9 @@ CONFIGS = {"product": PRODUCT, "thesis": THESIS}
 def _packaged(name: str) -> EHAParams:
     if name == "thesis":
         return default_params()
-    text = resources.files("ehafdd").joinpath(f"data/{PLANT_IDENTIFIED_FILE}").read_text(encoding="utf-8")
-    return params_from_dict(tomllib.loads(text), PLANT_IDENTIFIED_FILE)
+    file = _PACKAGED_FILES[name]
+    text = resources.files("ehafdd").joinpath(f"data/{file}").read_text(encoding="utf-8")
+    return params_from_dict(tomllib.loads(text), file)
 
 
 def bank_parameters(config: DiagnosisConfig) -> EHAParams:
@@ -397,8 +404,9 @@ def bank_parameters(config: DiagnosisConfig) -> EHAParams:
 
     ``'plant-identified'`` is the file written by ``ehafdd calibrate --bank-params``
     (leakage eq. 5-10 and friction eq. 5-13 fitted on the rig simulator's steady states
-    at 15-150 rad/s); a user's own actuator comes with its own file instead
-    (``--params FILE``).
+    at 15-150 rad/s); ``'plant-identified-orifice'`` (the product bank) the same fit with
+    the laminar + orifice leakage law instead of eq. 6-5 (``--leakage-law orifice``); a
+    user's own actuator comes with its own file instead (``--params FILE``).
 
     Parameters
     ----------

@@ -162,7 +162,7 @@ def add_config_options(p: argparse.ArgumentParser, zero_phase: bool = True, leve
     levels : bool
         Offer ``--levels/--no-levels``.
     """
-    from ..defaults import PRODUCT, THESIS
+    from ..defaults import BANK_PARAMS, PRODUCT, THESIS
     from ..strategies import strategy_names
 
     seg = THESIS.r_segment_s or (0.0, THESIS.r_window_s)
@@ -188,9 +188,10 @@ def add_config_options(p: argparse.ArgumentParser, zero_phase: bool = True, leve
         g.add_argument("--zero-phase", action=argparse.BooleanOptionalAction, default=None,
                        help="offline measurements of the thesis: zero-phase Butterworth and central differences "
                        "(default: causal, as 'ehafdd monitor' streams them; --thesis: zero-phase)")  # fmt: skip
-    g.add_argument("--bank-params", default=None, choices=("thesis", "plant-identified"),
-                   help=f"packaged parameter set of the bank (default {PRODUCT.bank_params}: leakage and friction "
-                   f"identified on the rig over 15-150 rad/s; --thesis: {THESIS.bank_params}, the printed values); "
+    g.add_argument("--bank-params", default=None, choices=BANK_PARAMS,
+                   help=f"packaged parameter set of the bank (default {PRODUCT.bank_params}: leakage (laminar + "
+                   "orifice law) and friction identified on the rig over 15-150 rad/s; plant-identified: the same "
+                   f"with the leakage law of eq. 6-5; --thesis: {THESIS.bank_params}, the printed values); "
                    "--params FILE replaces it")  # fmt: skip
     g.add_argument("--r-source", default=None, metavar="data|thesis|FILE",
                    help="measurement-noise covariance R: 'data' = eq. 6-8 on the first --r-window seconds of the "

@@ -48,9 +48,9 @@ def register(sub: Any) -> None:
     r.add_argument("--r-source", nargs="+", default=["test1"], choices=("thesis", "test1", "data"),
                    help="R of the filters: printed thesis values, eq. 6-8 on a Test 1 run of the same seed "
                    "(default, as reproduce), or eq. 6-8 on the first --r-window seconds of each run")  # fmt: skip
-    r.add_argument("--bank-params", nargs="+", default=["given"], choices=("given", "plant-identified"),
+    r.add_argument("--bank-params", nargs="+", default=["given"], choices=("given", "plant-identified", "plant-identified-orifice"),
                    help="bank parameters: the given file (default) and/or leakage and friction re-fitted on the "
-                   "plant's steady states over 15-150 rad/s")  # fmt: skip
+                   "plant's steady states over 15-150 rad/s (leakage law of eq. 6-5, or laminar + orifice)")  # fmt: skip
     r.add_argument("--r-window", type=float, default=1.0, metavar="S", help="window of --r-source data [s]")
     g = r.add_mutually_exclusive_group()
     g.add_argument("--filtered", dest="filtered", action="store_const", const="filtered", default="filtered",

@@ -67,7 +67,7 @@ __all__ = [
 SCHEMA = "ehafdd.evaluate/1"
 R_SOURCES = ("thesis", "test1", "data")
 BANKS = ("interacting", "independent")
-BANK_PARAMS = ("given", "plant-identified")
+BANK_PARAMS = ("given", "plant-identified", "plant-identified-orifice")
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class BankConfig:
     bank : {'interacting', 'independent'}
     filtered : bool
     r_source : {'thesis', 'test1', 'data'}
-    bank_params : {'given', 'plant-identified'}
+    bank_params : {'given', 'plant-identified', 'plant-identified-orifice'}
         The parameter set passed to the benchmark, or the same with leakage and friction
         re-fitted on the plant over 15-150 rad/s (:mod:`ehafdd.evaluation.identified`).
     causal : bool
@@ -327,18 +327,23 @@ def _gate_table(params: Any, source: str, window_s: float) -> Any:
     return bank_separability_table(params, window_s)
 
 
+def _bank_base(params: Any, bank_params: str) -> Any:
+    """The bank's parameters: ``params`` as given, or re-fitted on the plant (either leakage law)."""
+    if bank_params == "given":
+        return params
+    from .identified import plant_identified_params
+
+    return plant_identified_params(params, leakage_law="orifice" if bank_params.endswith("-orifice") else "linear")
+
+
 def _cached_table(tables: dict, params: Any, source: str, rule: DecisionRule, config: str) -> Any:
     """Gate table of ``rule`` for configuration ``config`` (the bank's own parameters for the model table)."""
     if rule.gate_distance <= 0:
         return None
-    kind = "plant-identified" if config.endswith("/plant-identified") else "given"
+    kind = next((b for b in BANK_PARAMS[1:] if f"/{b}/" in f"{config}/"), "given")
     key = (kind, rule.gate_window_s)
     if key not in tables:
-        base = params
-        if kind == "plant-identified" and source == "model":
-            from .identified import plant_identified_params
-
-            base = plant_identified_params(params)
+        base = _bank_base(params, kind) if source == "model" else params
         tables[key] = _gate_table(base, source, rule.gate_window_s)
     return tables[key]
 
@@ -403,16 +408,12 @@ def evaluate_scenario(spec: ScenarioSpec, bench: BenchmarkConfig, params: Any = 
                 extra={**extra, "wall_s": wall}, latency_s=rule.lag_s,
             ))  # fmt: skip
 
-    ident = None
+    ident: dict[str, Any] = {}
     for cfg in bench.configs:
         t0 = time.perf_counter()
-        base = p
-        if cfg.bank_params == "plant-identified":
-            if ident is None:
-                from .identified import plant_identified_params
-
-                ident = plant_identified_params(p)
-            base = ident
+        if cfg.bank_params not in ident:
+            ident[cfg.bank_params] = _bank_base(p, cfg.bank_params)
+        base = ident[cfg.bank_params]
         pc = _noise_params(base, run, cfg, bench, spec.noise_seed, cache)
         res = diagnose(bare, cfg.strategy, params=pc, filtered=cfg.filtered, interacting=cfg.bank == "interacting",
                        causal=cfg.causal)  # fmt: skip
@@ -748,11 +749,7 @@ def thesis_tests(cfg: BankConfig, rules: Sequence[tuple[str, DecisionRule]], see
     from ..plant import simulate
 
     p = default_params() if params is None else params
-    base = p
-    if cfg.bank_params == "plant-identified":
-        from .identified import plant_identified_params
-
-        base = plant_identified_params(p)
+    base = _bank_base(p, cfg.bank_params)
     bench = BenchmarkConfig(configs=(cfg,), rules=tuple(rules), oracle_windows_s=(), r_window_s=r_window_s)
     dt = float(p.actuator.sample_time)
     rows = []
