@@ -410,7 +410,8 @@ class ConditionMonitor:
         self.n_output = 0
         #: Fixed lag of the decisions in samples (``rule.lag_s``): every output row is final this many samples late.
         self.lag = self.runner.lag
-        self._held_chunk: pd.DataFrame | None = None  # input rows not output yet (severity under a fixed lag)
+        #: Severity inputs (t, omega, position, dP) of the rows not output yet (under a fixed lag).
+        self._held_rows: tuple[np.ndarray, ...] | None = None
         self._d0: int | None = None  # decision of the last row output
         self.severity = SeverityMonitor(p, thresholds=thresholds) if severity else None
         #: Prognosis events of the last processed chunk (with ``severity``).
@@ -466,9 +467,12 @@ class ConditionMonitor:
         if self._checks is not None:
             chunk = self._checks.before(chunk)  # the sensor-fault tests on the raw rows; flagged samples dropped
         res = self.runner.process(chunk)
-        if self.lag and self.severity is not None and self._held_chunk is not None:
-            chunk = pd.concat([self._held_chunk, chunk], ignore_index=True)  # the input rows of res come first
-        return self._output(res, chunk)
+        rows = None
+        if self.severity is not None:  # its inputs as arrays: the held rows of res come first
+            rows = tuple(chunk[c].to_numpy(dtype=float) for c in _SEVERITY_INPUTS)
+            if self.lag and self._held_rows is not None:
+                rows = tuple(np.concatenate([h, a]) for h, a in zip(self._held_rows, rows, strict=True))
+        return self._output(res, rows)
 
     def flush(self) -> tuple[list[ChangeEvent], pd.DataFrame]:
         """Events and rows still held at the end of the stream (fixed lag; none without one).
@@ -479,11 +483,11 @@ class ConditionMonitor:
         decimated : pandas.DataFrame
             As :meth:`process`; after it, every row of the stream has been output.
         """
-        chunk = self._held_chunk if self._held_chunk is not None else pd.DataFrame()
-        return self._output(self.runner.flush(), chunk)
+        return self._output(self.runner.flush(), self._held_rows)
 
-    def _output(self, res: Any, chunk: pd.DataFrame) -> tuple[list[ChangeEvent], pd.DataFrame]:
-        """Events and decimated rows of the rows that became final (``res``; ``chunk``: their input rows first)."""
+    def _output(self, res: Any, rows: tuple[np.ndarray, ...] | None) -> tuple[list[ChangeEvent], pd.DataFrame]:
+        """Events and decimated rows of the rows that became final (``res``; ``rows``: the severity inputs
+        (t, omega, position, dP) of their input rows first, with severity on)."""
         names = None
         if self._checks is not None:
             res, names, self.check_events = self._checks.after(res, self.n_output)
@@ -513,20 +517,16 @@ class ConditionMonitor:
         if names is not None:
             extra["sensor_fault"] = pd.array(names[keep].astype(str), dtype="string")
         if self.severity is not None:
+            if rows is None:
+                rows = tuple(np.zeros(0) for _ in _SEVERITY_INPUTS)
             if self.lag:
-                self._held_chunk = chunk.iloc[m:].reset_index(drop=True)
-                chunk = chunk.iloc[:m]
+                self._held_rows = tuple(a[m:] for a in rows)
+                rows = tuple(a[:m] for a in rows)
             if m == 0:
                 self.prognosis_events = []
                 extra.update({name: np.zeros(0) for name in SEVERITY_COLUMNS})
             else:
-                sev, self.prognosis_events = self.severity.update(
-                    chunk["t"].to_numpy(dtype=float),
-                    chunk["omega_cmd"].to_numpy(dtype=float),
-                    chunk["position_m"].to_numpy(dtype=float),
-                    chunk["delta_p_pa"].to_numpy(dtype=float),
-                    decision=dec,
-                )
+                sev, self.prognosis_events = self.severity.update(*rows, decision=dec)
                 extra.update({name: values[keep] for name, values in sev.columns.items()})
         # one construction of the table: inserting the severity columns afterwards cost more than the rest
         table = res.rows(keep).to_pandas(extra or None)
@@ -675,6 +675,9 @@ def prepare_monitor(
                            **options)  # fmt: skip
     return mon, it, warnings
 
+
+#: Input columns of the severity estimate (:meth:`ehafdd.degradation.SeverityMonitor.update`).
+_SEVERITY_INPUTS = ("t", "omega_cmd", "position_m", "delta_p_pa")
 
 #: Marker of "no decision yet" (below every decision code).
 DECISION_NONE = -(2**62)
