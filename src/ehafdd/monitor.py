@@ -457,8 +457,8 @@ class ConditionMonitor:
         if self.missing == "error" and all(c in chunk.columns for c in ("position_m", "delta_p_pa")):
             x = chunk["position_m"].to_numpy(dtype=float)
             dp = chunk["delta_p_pa"].to_numpy(dtype=float)
-            bad = np.isnan(x) | np.isnan(dp)
-            if bad.any():
+            bad = np.isnan(x) | np.isnan(dp) if np.isnan(x.min()) or np.isnan(dp.min()) else None  # min: NaN if any
+            if bad is not None:
                 raise DataError(
                     f"{int(bad.sum())} missing measurement(s), first at stream sample "
                     f"{self.n_samples + int(np.argmax(bad))}; use missing='predict' (--missing predict) to mask them"
