@@ -1221,8 +1221,8 @@ def _labels(run: pd.DataFrame, mode_numbers: Sequence[int]) -> NDArray[np.int64]
     raw = run["condition"].to_numpy()
     if raw.dtype.kind in "iu" and raw.size:  # the usual case: every label within a range of allowed ones
         lo, hi = int(raw.min()), int(raw.max())
-        allowed = {*mode_numbers, 0, -1}
-        if hi - lo < 64 and all(v in allowed for v in range(lo, hi + 1)):
+        labels_ok = {*mode_numbers, 0, -1}
+        if hi - lo < 64 and all(v in labels_ok for v in range(lo, hi + 1)):
             return raw.astype(np.int64, copy=False)
     if raw.dtype.kind in "iu":  # a lookup table, O(n)
         lut = np.zeros(max(mode_numbers) + 2, dtype=bool)

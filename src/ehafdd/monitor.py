@@ -526,7 +526,7 @@ class ConditionMonitor:
                 self.prognosis_events = []
                 extra.update({name: np.zeros(0) for name in SEVERITY_COLUMNS})
             else:
-                sev, self.prognosis_events = self.severity.update(*rows, decision=dec)
+                sev, self.prognosis_events = self.severity.update(rows[0], rows[1], rows[2], rows[3], decision=dec)
                 extra.update({name: values[keep] for name, values in sev.columns.items()})
         # one construction of the table: inserting the severity columns afterwards cost more than the rest
         table = res.rows(keep).to_pandas(extra or None)
