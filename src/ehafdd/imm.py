@@ -755,6 +755,7 @@ class IMMRunner:
         a = spec.params.actuator
         self._act = actuator_vector(a)
         self._coeffs = spec.coefficients
+        self._orifice = bool(np.any(self._coeffs[:, 5] != 0.0))  # leakage with an orifice term: its kernel
         self._kernel_args = self.strategy.fast_arguments(f, spec.options)
         self._modes = np.asarray(spec.mode_numbers, dtype=np.int64)
         self._causal = CausalMeasurements(
@@ -893,7 +894,7 @@ class IMMRunner:
                 self._Q, self._R, self._Pi, int(self.interacting))  # fmt: skip
         state = (self.mode_states, self.mode_covariances, self.mode_residuals, self.mu, self.previous_input,
                  self.stats, *outs)  # fmt: skip
-        self.strategy.kernel()(*args, *self._kernel_args, *state)
+        self.strategy.kernel(self._orifice)(*args, *self._kernel_args, *state)
         return int(self.stats[2]) - before
 
     def _run_fast(

@@ -186,11 +186,17 @@ class Strategy:
         """
         return np.array(filters.measurement_cov(self.measurement.key, filtered))
 
-    def kernel(self) -> Callable[..., None]:
-        """The numba kernel of the bank (imports :mod:`ehafdd.filters._fast`, compiling on first use)."""
+    def kernel(self, orifice: bool = False) -> Callable[..., None]:
+        """The numba kernel of the bank (imports :mod:`ehafdd.filters._fast`, compiling on first use).
+
+        Parameters
+        ----------
+        orifice : bool
+            The twin for banks whose leakage law has the orifice term (``fast_kernel + '_orifice'``).
+        """
         from .filters import _fast
 
-        return getattr(_fast, self.fast_kernel)  # type: ignore[no-any-return]
+        return getattr(_fast, self.fast_kernel + ("_orifice" if orifice else ""))  # type: ignore[no-any-return]
 
 
 # --------------------------------------------------------------------------- the thesis strategies

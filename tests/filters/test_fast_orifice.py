@@ -49,3 +49,14 @@ def test_fast_equals_reference_orifice_law(orifice_params, orifice_short_run, st
     assert (np.abs(x_r - x_f) / scale).max() < tol
     assert np.ptp(mu_r[:, 1]) > 0.05  # the comparison is not trivial
     assert np.array_equal(ref.stats, fast.stats)
+
+
+def test_plain_kernel_refuses_an_orifice_bank(orifice_params, orifice_short_run):
+    """The eq. (6-5) kernels would drop the orifice term: they refuse such a bank instead."""
+    run, _ = orifice_short_run
+    meas = measurements_from_run(run.iloc[:300])
+    spec = BankSpec("imm-ekf", orifice_params)
+    r = IMMRunner(spec, fast=True)
+    r._orifice = False  # route to the plain kernel on purpose
+    with pytest.raises(ValueError, match="orifice"):
+        r.process_measurements(meas.omega[:100], meas.z(spec.kind)[:100])

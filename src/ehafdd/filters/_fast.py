@@ -44,6 +44,11 @@ errors (SVSF memory), ``mu`` (n,) mode probabilities, ``om_prev`` (1,) the input
 previous sample, ``stats`` (3,) int64 counters: repaired non-PD factorisations,
 ill-conditioned factorisations, steps with non-finite likelihoods.
 
+Each bank kernel has an ``*_orifice`` twin for banks whose leakage law has the orifice
+term (:class:`ehafdd.params.LeakageLevel`): the same loops with that branch of the model
+(:func:`_model_args`), compiled only when such a bank runs, so that the eq. (6-5) kernels
+are the code they always were.  The plain kernels refuse a bank with an orifice term.
+
 Kernel options (integers): ``interacting`` 1 = IMM mixing, 0 = independent bank with a
 Markov prior on the mode probabilities only; ``boundary`` 0 = FBL, 1 = VBL;
 ``saturation`` 0 = element-wise, 1 = all-or-nothing; ``psi_shape`` 0 = diagonal of the
@@ -59,7 +64,18 @@ import numpy as np
 
 from ..model import jacobian_components, step_components
 
-__all__ = ["run_imm_ekf", "run_imm_svsf", "run_imm_ukf", "run_imm_sif", "PIVOT_FLOOR", "COND_WARN"]
+__all__ = [
+    "run_imm_ekf",
+    "run_imm_svsf",
+    "run_imm_ukf",
+    "run_imm_sif",
+    "run_imm_ekf_orifice",
+    "run_imm_svsf_orifice",
+    "run_imm_ukf_orifice",
+    "run_imm_sif_orifice",
+    "PIVOT_FLOOR",
+    "COND_WARN",
+]
 
 PIVOT_FLOOR = 1e-15
 #: Mixing weights below this are skipped (their terms are < 1e-200 relative).
@@ -793,7 +809,7 @@ def _combine_cov_soa(k, n, mu, Xs, Ps, x_out, P_out):
 
 
 @_inline
-def _bank_steps(predictor, updater, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts,
+def _bank_steps(predictor, updater, orifice, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts,
                 mu, om_prev, stats, outs, bufs, vecs, counts):  # fmt: skip
     """The time loop of the bank over a (T, m) measurement array, on preallocated buffers.
 
@@ -801,11 +817,11 @@ def _bank_steps(predictor, updater, z, omega, C, act, scheme, nsub, Q, R, Pi, in
     ``updater`` codes, so every compiled loop holds only its own pieces (and one copy of
     the prediction per discretisation scheme).  The arguments are grouped in tuples (a call
     with more than 30 arguments compiles to a ``*args`` call, which numba cannot inline):
-    ``opts`` = (boundary, psi, gamma, saturation, psi_shape, ut, orifice), ``outs`` = (mu_out, x_out,
+    ``opts`` = (boundary, psi, gamma, saturation, psi_shape, ut), ``outs`` = (mu_out, x_out,
     nis_out, P_out), ``bufs`` = (Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc), ``vecs`` = (cbar,
     icb, ll, dets), ``counts`` = (nbad, nweak).
     """
-    boundary, psi, gamma, saturation, psi_shape, ut, orifice = opts
+    boundary, psi, gamma, saturation, psi_shape, ut = opts
     mu_out, x_out, nis_out, P_out = outs
     Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc = bufs
     cbar, icb, ll, dets = vecs
@@ -819,21 +835,16 @@ def _bank_steps(predictor, updater, z, omega, C, act, scheme, nsub, Q, R, Pi, in
         u = om_prev[0]
         _mix_soa(n, Pi, mu, Xs, Ps, cbar, icb, Wm, X0, P0, interacting, full)
         if predictor == PRED_LINEARISED:
-            if orifice != 0:
-                if scheme == 1:
-                    _predict_soa(n, u, C, act, 1, 1, Q, X0, P0, XP, PP, 1)
-                else:
-                    _predict_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, 1)
+            if orifice != 0:  # one copy, any scheme (the orifice kernels, compiled on first use)
+                _predict_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, 1)
             elif scheme == 1:
                 _predict_soa(n, u, C, act, 1, 1, Q, X0, P0, XP, PP, 0)
             elif scheme == 0:
                 _predict_soa(n, u, C, act, 0, 1, Q, X0, P0, XP, PP, 0)
             else:
                 _predict_soa(n, u, C, act, 2, nsub, Q, X0, P0, XP, PP, 0)
-        elif orifice != 0:
-            _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak, 1)
         else:
-            _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak, 0)
+            _predict_ut_soa(n, u, C, act, scheme, nsub, Q, X0, P0, XP, PP, ut, Sg, Lc, nbad, nweak, orifice)
         if updater == UPD_KALMAN_H2:
             _update_kalman_h2(z, k, n, XP, PP, Xs, Ps, R, ll, dets, nbad, nweak)
         else:
@@ -857,7 +868,16 @@ def _steps_linearised_kalman(
     z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
 ):
     """EKF bank: linearised prediction, Kalman update with H of eq. (6-6)."""
-    _bank_steps(PRED_LINEARISED, UPD_KALMAN_H2, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+    _bank_steps(PRED_LINEARISED, UPD_KALMAN_H2, 0, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+                outs, bufs, vecs, counts)  # fmt: skip
+
+
+@_steps
+def _steps_linearised_kalman_orifice(
+    z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
+):
+    """As :func:`_steps_linearised_kalman`, for banks with the orifice leakage term (:func:`_model_args`)."""
+    _bank_steps(PRED_LINEARISED, UPD_KALMAN_H2, 1, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
                 outs, bufs, vecs, counts)  # fmt: skip
 
 
@@ -866,7 +886,16 @@ def _steps_linearised_switching(
     z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
 ):
     """SVSF / SIF bank: linearised prediction, switching-gain update with H = I4 (eq. 6-7)."""
-    _bank_steps(PRED_LINEARISED, UPD_SWITCHING_H4, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+    _bank_steps(PRED_LINEARISED, UPD_SWITCHING_H4, 0, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+                outs, bufs, vecs, counts)  # fmt: skip
+
+
+@_steps
+def _steps_linearised_switching_orifice(
+    z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
+):
+    """As :func:`_steps_linearised_switching`, for banks with the orifice leakage term (:func:`_model_args`)."""
+    _bank_steps(PRED_LINEARISED, UPD_SWITCHING_H4, 1, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
                 outs, bufs, vecs, counts)  # fmt: skip
 
 
@@ -875,12 +904,21 @@ def _steps_unscented_kalman(
     z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
 ):
     """UKF bank: unscented prediction, Kalman update with H of eq. (6-6)."""
-    _bank_steps(PRED_UNSCENTED, UPD_KALMAN_H2, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+    _bank_steps(PRED_UNSCENTED, UPD_KALMAN_H2, 0, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
+                outs, bufs, vecs, counts)  # fmt: skip
+
+
+@_steps
+def _steps_unscented_kalman_orifice(
+    z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats, outs, bufs, vecs, counts
+):
+    """As :func:`_steps_unscented_kalman`, for banks with the orifice leakage term (:func:`_model_args`)."""
+    _bank_steps(PRED_UNSCENTED, UPD_KALMAN_H2, 1, z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, opts, mu, om_prev, stats,
                 outs, bufs, vecs, counts)  # fmt: skip
 
 
 @_inline
-def _run_bank(steps, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
+def _run_bank(steps, updater, orifice, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
               boundary, psi, gamma, saturation, psi_shape, ut,
               X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """The bank over a (T, m) measurement array: buffers, the time loop ``steps``, the state written back.
@@ -893,11 +931,10 @@ def _run_bank(steps, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, int
     n = coeffs.shape[0]
     if coeffs.shape[1] != 7:
         raise ValueError("mode coefficients must have the 7 columns of ehafdd.params.MODE_COLUMNS")
-    # 1 when a mode carries the orifice leakage term (the loops then hold its branch)
-    orifice = 0
-    for j in range(n):
-        if coeffs[j, 5] != 0.0:
-            orifice = 1
+    if orifice == 0:
+        for j in range(n):
+            if coeffs[j, 5] != 0.0:
+                raise ValueError("a mode has an orifice leakage term: use the *_orifice kernel")
     Xs = np.empty((4, n))
     Ps = np.empty((10, n))
     Es = np.empty((m, n))
@@ -922,7 +959,7 @@ def _run_bank(steps, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, int
     Lc = np.zeros((4, 4))
     nbad = np.zeros(n, dtype=np.int64)
     nweak = np.zeros(n, dtype=np.int64)
-    steps(z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, (boundary, psi, gamma, saturation, psi_shape, ut, orifice),
+    steps(z, omega, C, act, scheme, nsub, Q, R, Pi, interacting, (boundary, psi, gamma, saturation, psi_shape, ut),
           mu, om_prev, stats, (mu_out, x_out, nis_out, P_out), (Xs, Ps, Es, X0, P0, XP, PP, Wm, Sg, Lc),
           (cbar, icb, ll, dets), (nbad, nweak))  # fmt: skip
     for j in range(n):
@@ -953,7 +990,7 @@ def _run_bank(steps, updater, z, omega, coeffs, act, scheme, nsub, Q, R, Pi, int
 def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
                 X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """IMM (or independent bank) of EKFs, H = eq. (6-6), over a (T, 2) measurement array."""
-    _run_bank(_steps_linearised_kalman, UPD_KALMAN_H2, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+    _run_bank(_steps_linearised_kalman, UPD_KALMAN_H2, 0, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
               interacting, 0, np.ones(4), 0.0, 0, 0, np.zeros(4),
               X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
 
@@ -962,7 +999,7 @@ def run_imm_ekf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
 def run_imm_svsf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, boundary, psi, gamma,
                  saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
     """IMM (or independent bank) of SVSFs (H = I4, eq. 6-7) over a (T, 4) measurement array."""
-    _run_bank(_steps_linearised_switching, UPD_SWITCHING_H4, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+    _run_bank(_steps_linearised_switching, UPD_SWITCHING_H4, 0, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
               interacting, boundary, psi, gamma, saturation, psi_shape, np.zeros(4),
               X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
 
@@ -975,7 +1012,7 @@ def run_imm_ukf(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, ut,
     ``ut`` = (sqrt(n + lambda), Wm_0, Wc_0, W_i) of the scaled sigma points
     (:func:`ehafdd.filters.ukf.sigma_weights`).
     """
-    _run_bank(_steps_unscented_kalman, UPD_KALMAN_H2, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+    _run_bank(_steps_unscented_kalman, UPD_KALMAN_H2, 0, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
               interacting, 0, np.ones(4), 0.0, 0, 0, ut, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
 
 
@@ -988,7 +1025,42 @@ def run_imm_sif(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, delt
     b_i = |E_i| (no memory term), so the SIF runs the switching update with gamma = 0 and
     the fixed widths ``delta``.
     """
-    _run_bank(_steps_linearised_switching, UPD_SWITCHING_H4, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+    _run_bank(_steps_linearised_switching, UPD_SWITCHING_H4, 0, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+              interacting, 0, delta, 0.0, 0, 0, np.zeros(4),
+              X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def run_imm_ekf_orifice(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting,
+                X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
+    """As :func:`run_imm_ekf`, for banks with the orifice leakage term (compiled on first use)."""
+    _run_bank(_steps_linearised_kalman_orifice, UPD_KALMAN_H2, 1, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+              interacting, 0, np.ones(4), 0.0, 0, 0, np.zeros(4),
+              X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def run_imm_svsf_orifice(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, boundary, psi, gamma,
+                 saturation, psi_shape, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
+    """As :func:`run_imm_svsf`, for banks with the orifice leakage term (compiled on first use)."""
+    _run_bank(_steps_linearised_switching_orifice, UPD_SWITCHING_H4, 1, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+              interacting, boundary, psi, gamma, saturation, psi_shape, np.zeros(4),
+              X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def run_imm_ukf_orifice(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, ut,
+                X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
+    """As :func:`run_imm_ukf`, for banks with the orifice leakage term (compiled on first use)."""
+    _run_bank(_steps_unscented_kalman_orifice, UPD_KALMAN_H2, 1, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
+              interacting, 0, np.ones(4), 0.0, 0, 0, ut, X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def run_imm_sif_orifice(z, omega, coeffs, act, scheme, nsub, Q, R, Pi, interacting, delta,
+                X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out):  # fmt: skip
+    """As :func:`run_imm_sif`, for banks with the orifice leakage term (compiled on first use)."""
+    _run_bank(_steps_linearised_switching_orifice, UPD_SWITCHING_H4, 1, z, omega, coeffs, act, scheme, nsub, Q, R, Pi,
               interacting, 0, delta, 0.0, 0, 0, np.zeros(4),
               X, P, E, mu, om_prev, stats, mu_out, x_out, nis_out, P_out)  # fmt: skip
 
