@@ -755,6 +755,7 @@ class IMMRunner:
         a = spec.params.actuator
         self._act = actuator_vector(a)
         self._coeffs = spec.coefficients
+        self._orifice = bool(np.any(self._coeffs[:, 5] != 0.0))  # leakage with an orifice term: its kernel
         self._kernel_args = self.strategy.fast_arguments(f, spec.options)
         self._modes = np.asarray(spec.mode_numbers, dtype=np.int64)
         self._causal = CausalMeasurements(
@@ -893,7 +894,7 @@ class IMMRunner:
                 self._Q, self._R, self._Pi, int(self.interacting))  # fmt: skip
         state = (self.mode_states, self.mode_covariances, self.mode_residuals, self.mu, self.previous_input,
                  self.stats, *outs)  # fmt: skip
-        self.strategy.kernel()(*args, *self._kernel_args, *state)
+        self.strategy.kernel(self._orifice)(*args, *self._kernel_args, *state)
         return int(self.stats[2]) - before
 
     def _run_fast(
@@ -1219,7 +1220,12 @@ def _labels(run: pd.DataFrame, mode_numbers: Sequence[int]) -> NDArray[np.int64]
     if "condition" not in run.columns:
         return None
     raw = run["condition"].to_numpy()
-    if raw.dtype.kind in "iu":  # the usual case: a lookup table, O(n)
+    if raw.dtype.kind in "iu" and raw.size:  # the usual case: every label within a range of allowed ones
+        lo, hi = int(raw.min()), int(raw.max())
+        labels_ok = {*mode_numbers, 0, -1}
+        if hi - lo < 64 and all(v in labels_ok for v in range(lo, hi + 1)):
+            return raw.astype(np.int64, copy=False)
+    if raw.dtype.kind in "iu":  # a lookup table, O(n)
         lut = np.zeros(max(mode_numbers) + 2, dtype=bool)
         lut[[m + 1 for m in mode_numbers]] = True
         lut[0] = lut[1] = True  # -1 and 0
