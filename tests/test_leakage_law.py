@@ -104,7 +104,7 @@ def test_steady_state_balances(orifice, omega):
         ss = steady_state(omega, cond, a)
         lk = cond.leakage
         leak = float(leakage_flow(ss.delta_p_pa, lk.coefficient, lk.offset, lk.orifice_coefficient,
-                                  lk.orifice_transition_pa))  # fmt: skip
+                                  lk.orifice_transition))  # fmt: skip
         assert ss.leakage_flow_m3_s == pytest.approx(leak, rel=1e-12)
         # flow balance Dp omega = A v + Q_L(dP)
         assert a.piston_area * ss.velocity_m_s + leak == pytest.approx(a.pump_displacement * omega, rel=1e-9)
@@ -188,7 +188,7 @@ def test_packaged_orifice_bank_regenerates(orifice, tmp_path, capsys):
         n = new.leakage[name]
         np.testing.assert_allclose([n.coefficient, n.orifice_coefficient], [lvl.coefficient, lvl.orifice_coefficient],
                                    rtol=1e-9)  # fmt: skip
-        assert n.offset == 0.0 and n.orifice_transition_pa == RigParams().orifice_transition_pa
+        assert n.offset == 0.0 and n.orifice_transition == RigParams().orifice_transition_pa
     for name, lvl in orifice.friction.items():
         f = new.friction[name]
         np.testing.assert_allclose([f.a1, f.a2, f.a3], [lvl.a1, lvl.a2, lvl.a3], rtol=1e-9)
@@ -211,8 +211,8 @@ def test_parameter_file_fields(params, orifice, tmp_path):
             text.replace("orifice_coefficient_m3_per_s_sqrt_pa = ", "orifice_coefficient_m3_per_s_sqrt_pa = -", 1)
         )
         load_params(path)
-    with pytest.raises(ParameterError, match="orifice_transition_pa"):
-        params.leakage["minor"].replace(orifice_transition_pa=0.0)
+    with pytest.raises(ParameterError, match="orifice_transition"):
+        params.leakage["minor"].replace(orifice_transition=0.0)
     p2 = params.with_leakage("minor", orifice_coefficient=1e-8)
     assert p2.leakage_law == "orifice" and p2.condition(6).coefficients()[5] == 1e-8
     with pytest.raises(ParameterError):

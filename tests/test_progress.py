@@ -89,6 +89,7 @@ def test_bench_prints_one_line_per_phase_when_not_a_terminal(capsys: pytest.Capt
     phases = [ln.split(": done in ")[0] for ln in err]
     assert phases == [
         "ehafdd bench: simulating 0.03 s of test1 on the rig",
+        "ehafdd bench: setting up the product banks and their measurements",
         "ehafdd bench: first calls of 1 fast paths (numba compiles or loads its cache)",
         "ehafdd bench: round 1/2: fast path and pipeline 300 steps x 1, reference 5 steps",
         "ehafdd bench: round 2/2: fast path and pipeline 300 steps x 1",

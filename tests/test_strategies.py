@@ -105,7 +105,7 @@ def test_mode_packing_has_one_definition():
         actuator_vector(a),
         [a.pump_displacement, a.piston_area, a.mass, a.chamber_volume, a.bulk_modulus, a.sample_time],
     )
-    assert (mc.Ko, mc.pt) == (c.leakage.orifice_coefficient, c.leakage.orifice_transition_pa)
+    assert (mc.Ko, mc.pt) == (c.leakage.orifice_coefficient, c.leakage.orifice_transition)
     with pytest.raises(ParameterError, match="7 entries"):
         unpack_mode([1.0, 2.0])
 

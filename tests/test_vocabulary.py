@@ -25,7 +25,7 @@ DEPRECATED = {r[0]: r[1] for r in _table("Deprecated")}
 #: unit of the table -> suffix of a file key
 SUFFIX = {
     "m^3/rad": "m3_per_rad", "m^2": "m2", "m^3": "m3", "kg": "kg", "Pa": "pa", "s": "s",
-    "m^3/(s Pa)": "m3_per_s_pa", "m^3/s": "m3_per_s", "V": "volts", "N s^2/m^2": "n_s2_per_m2",
+    "m^3/(s Pa)": "m3_per_s_pa", "m^3/(s Pa^0.5)": "m3_per_s_sqrt_pa", "m^3/s": "m3_per_s", "V": "volts", "N s^2/m^2": "n_s2_per_m2",
     "N s/m": "n_s_per_m", "N": "n", "1": "",
 }  # fmt: skip
 #: synonyms that must not come back as public names of the quantities above

@@ -526,7 +526,7 @@ def steady_state(omega: float, condition: Condition, actuator: ActuatorParams) -
     q = actuator.pump_displacement * abs(omega)
     a1, a2, a3 = condition.friction.a1, condition.friction.a2, condition.friction.a3
     lk = condition.leakage
-    Lt, QL0, Ko, pt = lk.coefficient, lk.offset, lk.orifice_coefficient, lk.orifice_transition_pa
+    Lt, QL0, Ko, pt = lk.coefficient, lk.offset, lk.orifice_coefficient, lk.orifice_transition
     if Ko == 0.0:
         qa = Lt * a1 / A
         qb = A + Lt * a2 / A

@@ -420,7 +420,7 @@ LEAKAGE_KEYS = {
     "offset": "offset_m3_per_s",
     "valve_volts": "valve_volts",
     "orifice_coefficient": "orifice_coefficient_m3_per_s_sqrt_pa",
-    "orifice_transition_pa": "orifice_transition_pa",
+    "orifice_transition": "orifice_transition_pa",
 }
 #: Keys a parameter file may leave out, with the value they then take (``valve_volts``: no rig
 #: setting; the orifice term: eq. 6-5).
@@ -465,7 +465,7 @@ class LeakageLevel(_Params):
     orifice_coefficient : float
         Orifice coefficient Ko [m^3/(s Pa^0.5)] (``Cd A sqrt(2/rho)`` of the leakage
         orifices); 0 = eq. (6-5).
-    orifice_transition_pa : float
+    orifice_transition : float
         Laminar-transition pressure p_t of the orifice term [Pa].
 
     References
@@ -478,7 +478,7 @@ class LeakageLevel(_Params):
     offset: float
     valve_volts: float = float("nan")
     orifice_coefficient: float = 0.0
-    orifice_transition_pa: float = ORIFICE_TRANSITION_PA
+    orifice_transition: float = ORIFICE_TRANSITION_PA
 
     def __post_init__(self) -> None:
         _name(self, "name")
@@ -569,7 +569,7 @@ class Condition(_Params):
         lk = self.leakage
         named = ModeCoefficients(
             a1=self.friction.a1, a2=self.friction.a2, a3=self.friction.a3,
-            Lt=lk.coefficient, QL0=lk.offset, Ko=lk.orifice_coefficient, pt=lk.orifice_transition_pa,
+            Lt=lk.coefficient, QL0=lk.offset, Ko=lk.orifice_coefficient, pt=lk.orifice_transition,
         )  # fmt: skip
         return np.array([getattr(named, c) for c in MODE_COLUMNS], dtype=float)
 
@@ -1337,7 +1337,7 @@ def params_to_toml(params: EHAParams) -> str:
         if lv.orifice_coefficient != 0.0:  # eq. (6-5) files stay as they were
             out += [
                 f"orifice_coefficient_m3_per_s_sqrt_pa = {_fmt(lv.orifice_coefficient)}",
-                f"orifice_transition_pa = {_fmt(lv.orifice_transition_pa)}",
+                f"orifice_transition_pa = {_fmt(lv.orifice_transition)}",
             ]
         out.append("")
     for name, fr in params.friction.items():

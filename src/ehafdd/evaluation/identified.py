@@ -117,7 +117,7 @@ def plant_identified_params(
             leak[name] = dataclasses.replace(
                 lvl, coefficient=_at_least_zero(of.coefficient, name, "Lt", "m^3/(s Pa)"), offset=0.0,
                 orifice_coefficient=_at_least_zero(of.orifice_coefficient, name, "Ko", "m^3/(s Pa^0.5)"),
-                orifice_transition_pa=float(pt),
+                orifice_transition=float(pt),
             )  # fmt: skip
             continue
         fit = fit_leakage(pts, act, level=name)
