@@ -366,6 +366,13 @@ def decide_samples(
     return out[:done]
 
 
+def _samples(seconds: float, sample_time: float) -> int:
+    """``round(seconds / sample_time)``, the sample period checked."""
+    if not sample_time > 0:
+        raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
+    return int(round(float(seconds) / float(sample_time)))
+
+
 def confirm_samples(rule: DecisionRule, sample_time: float) -> int:
     """``confirm_s`` of ``rule`` in samples: ``round(confirm_s / sample_time)``.
 
@@ -374,9 +381,7 @@ def confirm_samples(rule: DecisionRule, sample_time: float) -> int:
     rule : DecisionRule
     sample_time : float
     """
-    if not sample_time > 0:
-        raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
-    return int(round(float(rule.confirm_s) / float(sample_time)))
+    return _samples(rule.confirm_s, sample_time)
 
 
 def lag_samples(rule: DecisionRule, sample_time: float) -> int:
@@ -387,9 +392,7 @@ def lag_samples(rule: DecisionRule, sample_time: float) -> int:
     rule : DecisionRule
     sample_time : float
     """
-    if not sample_time > 0:
-        raise ParameterError(f"sample_time must be > 0, got {sample_time!r}")
-    return int(round(float(rule.lag_s) / float(sample_time)))
+    return _samples(rule.lag_s, sample_time)
 
 
 def decide(
